@@ -1,0 +1,1 @@
+"""Built-in controllers, registered by name in ``ssmr_mj.registry``."""

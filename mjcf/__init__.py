@@ -1,0 +1,1 @@
+"""Exported MJCF snapshots of the robot and scenes (built from ``ssmr_mj.params``)."""

@@ -1,0 +1,1 @@
+"""The scenario library: TOML files read by ``ssmr run --scenario``."""

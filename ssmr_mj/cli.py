@@ -1,0 +1,38 @@
+"""The ``ssmr`` command line: turns every project error into one line and an exit code."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from ssmr_mj import __version__
+from ssmr_mj.commands import COMMANDS
+from ssmr_mj.errors import SsmrError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Returns the parser with every sub-command of ``ssmr_mj.commands`` registered."""
+    parser = argparse.ArgumentParser(prog="ssmr", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"ssmr-mj {__version__}")
+    subparsers = parser.add_subparsers(dest="command", required=True)
+    for module_name in COMMANDS:
+        importlib.import_module(module_name).add_parser(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Runs ``ssmr``; returns the process exit code."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except SsmrError as error:
+        print(f"ssmr {args.command}: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"ssmr {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

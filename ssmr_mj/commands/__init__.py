@@ -1,0 +1,10 @@
+"""One module per ``ssmr`` sub-command, each with ``add_parser(subparsers)``.
+
+``add_parser`` registers the sub-command and sets ``func`` (a callable taking the parsed
+arguments and returning the exit code) as the parser's default.
+"""
+
+COMMANDS = (
+    "ssmr_mj.commands.demo",
+)
+"""Module names of the sub-commands, in the order ``ssmr --help`` lists them."""

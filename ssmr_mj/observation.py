@@ -1,0 +1,52 @@
+"""What a plant hands a controller each control period: named fields with units."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True, slots=True)
+class Observation:
+    """One sample of the robot's state and sensors, as both plants produce it.
+
+    Wheel-indexed arrays are ordered fl, fr, rl, rr (the paper's wheels 1..4).
+
+    Attributes:
+        t_s: simulation time, s.
+        pose: (3,) world x, m; world y, m; yaw phi, rad (counter-clockwise, unwrapped).
+        body_velocity: (3,) v_x, m/s; v_y, m/s (body frame, at the CoM); yaw rate omega, rad/s.
+        wheel_angle_rad: (4,) wheel encoder angles, rad (positive rolls forward).
+        wheel_speed_radps: (4,) wheel encoder speeds, rad/s.
+        motor_angle_rad: (4,) motor encoder angles (k_g times the gearbox output), rad.
+        motor_speed_radps: (4,) motor encoder speeds, rad/s.
+        suspension_deflection_m: (4,) damper compression from static ride, m (positive: bump).
+        imu_gyro_radps: (3,) body-frame angular velocity, rad/s.
+        imu_accel_mps2: (3,) body-frame specific force, m/s^2 (reads +g upwards at rest).
+        imu_quat: (4,) world-from-body orientation, quaternion w, x, y, z.
+        wheel_normal_load_n: (4,) ground normal force on each wheel, N.
+        motor_torque_nm: (4,) motor torques applied over the last period (after the limit), N m.
+    """
+
+    t_s: float
+    pose: np.ndarray
+    body_velocity: np.ndarray
+    wheel_angle_rad: np.ndarray
+    wheel_speed_radps: np.ndarray
+    motor_angle_rad: np.ndarray
+    motor_speed_radps: np.ndarray
+    suspension_deflection_m: np.ndarray
+    imu_gyro_radps: np.ndarray
+    imu_accel_mps2: np.ndarray
+    imu_quat: np.ndarray
+    wheel_normal_load_n: np.ndarray
+    motor_torque_nm: np.ndarray
+
+    def as_dict(self) -> dict[str, float | list[float]]:
+        """Returns the fields as plain floats and lists (for logs and JSON)."""
+        out: dict[str, float | list[float]] = {}
+        for name in self.__slots__:
+            value = getattr(self, name)
+            out[name] = value.tolist() if isinstance(value, np.ndarray) else float(value)
+        return out
