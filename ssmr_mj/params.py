@@ -22,6 +22,9 @@ WHEELS = ("fl", "fr", "rl", "rr")
 SIGMA = (-1.0, 1.0, -1.0, 1.0)
 """sigma_i = (-1)^i: -1 for left wheels, +1 for right wheels (SPEC 1)."""
 
+TYRE_SHAPES = ("sphere", "ellipsoid", "cylinder")
+"""Allowed tyre collision shapes."""
+
 CHI = (1.0, 1.0, -1.0, -1.0)
 """chi_i: +1 for front wheels, -1 for rear wheels (SPEC 1)."""
 
@@ -91,6 +94,11 @@ class RobotParams:
     tyre_friction: float = 0.6
     """Tyre-ground sliding friction f_k. Assumed (rubber on a hard floor)."""
 
+    tyre_shape: str = "sphere"
+    """Collision shape of the tyre: ``sphere`` (contact stays under the axle when the chassis
+    rolls), ``ellipsoid`` (rounded profile of the tyre's width) or ``cylinder`` (flat tread:
+    the contact jumps to a rim edge at the slightest roll). Chosen by the contact study."""
+
     # --- suspension geometry and damper (assumed; see mjcf/README.md) ------------------------
     arm_length_m: float = 0.15
     """Horizontal distance from the arm hinge to the wheel axle, m. Assumed."""
@@ -125,6 +133,10 @@ class RobotParams:
                 raise ConfigError(f"robot.{field.name}: must be > 0, got {value}")
         if self.payload_mass_kg < 0:
             raise ConfigError(f"robot.payload_mass_kg: must be >= 0, got {self.payload_mass_kg}")
+        if self.tyre_shape not in TYRE_SHAPES:
+            raise ConfigError(
+                f"robot.tyre_shape: {self.tyre_shape!r} not one of {', '.join(TYRE_SHAPES)}"
+            )
         if self.damper_lever_m >= self.arm_length_m:
             raise ConfigError("robot.damper_lever_m: must be < robot.arm_length_m")
         if self.hinge_height_m >= 2 * self.wheel_radius_m:

@@ -4,7 +4,5 @@
 arguments and returning the exit code) as the parser's default.
 """
 
-COMMANDS = (
-    "ssmr_mj.commands.demo",
-)
+COMMANDS = ("ssmr_mj.commands.demo",)
 """Module names of the sub-commands, in the order ``ssmr --help`` lists them."""

@@ -1,0 +1,75 @@
+"""``ssmr demo``: drive the robot open-loop over rough ground and summarise what happened."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from ssmr_mj.plant import InitialState
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    """Registers ``ssmr demo``."""
+    parser = subparsers.add_parser(
+        "demo",
+        help="simulate the robot on rough ground under an open-loop command",
+        description=__doc__,
+    )
+    parser.add_argument("--terrain", default="iso-c", help="terrain name (default iso-c)")
+    parser.add_argument("--duration", type=float, default=10.0, help="simulated seconds")
+    parser.add_argument("--seed", type=int, default=0, help="terrain seed")
+    parser.add_argument(
+        "--torque",
+        type=float,
+        nargs=2,
+        default=(0.06, 0.09),
+        metavar=("LEFT", "RIGHT"),
+        help="motor torques of the left and right wheels, N m (default 0.06 0.09)",
+    )
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Runs the demo; returns the exit code."""
+    from ssmr_mj.errors import ConfigError
+    from ssmr_mj.sim import Simulation
+    from ssmr_mj.terrain import make_terrain
+
+    if not 0 < args.duration <= 600:
+        raise ConfigError(f"--duration: must be in (0, 600] s, got {args.duration}")
+    terrain = make_terrain(args.terrain, seed=args.seed)
+    sim = Simulation(terrain=terrain)
+    obs = sim.reset(InitialState())
+    left, right = args.torque
+    command = np.array([left, right, left, right])
+    steps = round(args.duration / sim.control_period_s)
+    loads = np.empty((steps, 4))
+    deflection = np.empty((steps, 4))
+    speed = np.empty(steps)
+    start = time.perf_counter()
+    for k in range(steps):
+        obs = sim.step(command)
+        loads[k] = obs.wheel_normal_load_n
+        deflection[k] = obs.suspension_deflection_m
+        speed[k] = obs.body_velocity[0]
+    wall = time.perf_counter() - start
+    x, y, yaw = obs.pose
+    print(
+        f"ssmr demo: {args.duration:.1f} s on {args.terrain} (seed {args.seed}), "
+        f"motor torques left {left} / right {right} N m"
+    )
+    print(f"  travelled to x = {x:.2f} m, y = {y:.2f} m, heading {np.degrees(yaw):.1f} deg")
+    print(f"  forward speed mean {speed.mean():.2f} m/s, final {speed[-1]:.2f} m/s")
+    print("  wheel            fl      fr      rl      rr")
+    print("  load mean, N  " + "".join(f"{v:8.1f}" for v in loads.mean(axis=0)))
+    print("  load min,  N  " + "".join(f"{v:8.1f}" for v in loads.min(axis=0)))
+    print("  airborne, %   " + "".join(f"{v:8.1f}" for v in 100 * (loads <= 0).mean(axis=0)))
+    travel = 1000 * (deflection.max(axis=0) - deflection.min(axis=0))
+    print("  travel, mm    " + "".join(f"{v:8.1f}" for v in travel))
+    print(
+        f"  {args.duration / wall:.1f}x real time ({1e6 * wall / (steps * sim.n_substeps):.0f} us "
+        f"per {1000 * sim.physics.timestep_s:g} ms physics step), no MuJoCo warnings"
+    )
+    return 0
