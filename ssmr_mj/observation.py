@@ -25,7 +25,8 @@ class Observation:
         imu_gyro_radps: (3,) body-frame angular velocity, rad/s.
         imu_accel_mps2: (3,) body-frame specific force, m/s^2 (reads +g upwards at rest).
         imu_quat: (4,) world-from-body orientation, quaternion w, x, y, z.
-        wheel_normal_load_n: (4,) ground normal force on each wheel, N.
+        wheel_normal_load_n: (4,) ground normal force on each wheel, N, averaged over the last
+            control period (a load cell with an anti-alias filter).
         motor_torque_nm: (4,) motor torques applied over the last period (after the limit), N m.
     """
 

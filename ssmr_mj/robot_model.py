@@ -118,7 +118,8 @@ def mass_properties(robot: RobotParams) -> MassProperties:
         m_w * (3 * r**2 + w**2) / 12,
     )
     a = robot.arm_length_m
-    arm_inertia = (m_a * 0.003, m_a * (a**2 / 12 + 0.003), m_a * a**2 / 12)
+    # A plate-like arm: roll inertia from its 5 cm depth, pitch and yaw from its length.
+    arm_inertia = (m_a * 0.004, m_a * (a**2 / 12 + 0.003), m_a * a**2 / 12)
     corners = [corner_geometry(robot, i) for i in range(4)]
     arm_com = np.array(
         [[g.arm_direction * a / 2, 0.0, (g.wheel[2] - g.hinge[2]) / 2] for g in corners]

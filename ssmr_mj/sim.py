@@ -6,6 +6,7 @@ integer number of physics steps. Motor torques are held (zero-order hold) over a
 
 from __future__ import annotations
 
+import logging
 import math
 
 import mujoco
@@ -31,6 +32,17 @@ _FATAL_WARNINGS = {
     int(mujoco.mjtWarning.mjWARN_CNSTRFULL): "constraint buffer full",
     int(mujoco.mjtWarning.mjWARN_INERTIA): "bad inertia",
 }
+
+
+_log = logging.getLogger("ssmr_mj.mujoco")
+
+
+def _route_mujoco_warning(text: str) -> None:
+    # Without a handler MuJoCo appends to MUJOCO_LOG.TXT in the working directory.
+    _log.warning("%s", text)
+
+
+mujoco.set_mju_user_warning(_route_mujoco_warning)
 
 
 def _resolve_terrain(terrain: object | None) -> object:
@@ -216,6 +228,7 @@ class Simulation:
         d.qvel[self._gear_v] = np.asarray(wheel_speed) * r.belt_ratio
         mujoco.mj_forward(m, d)
         self._warning_counts[:] = d.warning.number
+        self._mean_load = d.sensordata[self._s_load]
         self._last_yaw = yaw
         self._yaw_turns = 0.0
         self._check()
@@ -229,8 +242,17 @@ class Simulation:
             PhysicsError: if the state became non-finite or MuJoCo warned of instability.
         """
         d = self.data
+        if not np.isfinite(motor_torque_nm).all():
+            raise PhysicsError(self.time_s, f"non-finite motor torque command {motor_torque_nm}")
         np.clip(motor_torque_nm, -self._torque_limit, self._torque_limit, out=d.ctrl)
-        mujoco.mj_step(self.model, d, nstep=self._n_sub)
+        # Sliding soft contacts bounce at ~100 Hz (mjcf/README.md): a load sampled once per
+        # period would alias it, so the loads are averaged over every physics step instead.
+        model, sensordata, loads = self.model, d.sensordata, self._s_load
+        total = np.zeros(4)
+        for _ in range(self._n_sub):
+            mujoco.mj_step(model, d)
+            total += sensordata[loads]
+        self._mean_load = total / self._n_sub
         self._check()
         return self.observe()
 
@@ -285,7 +307,7 @@ class Simulation:
             imu_gyro_radps=sd[self._s_gyro].copy(),
             imu_accel_mps2=sd[self._s_accel].copy(),
             imu_quat=sd[self._s_quat].copy(),
-            wheel_normal_load_n=sd[self._s_load],
+            wheel_normal_load_n=self._mean_load.copy(),
             motor_torque_nm=d.ctrl.copy(),
         )
 
@@ -301,3 +323,4 @@ class Simulation:
         mujoco.mj_setState(self.model, self.data, np.asarray(state, dtype=float), STATE_SPEC)
         mujoco.mj_forward(self.model, self.data)
         self._warning_counts[:] = self.data.warning.number
+        self._mean_load = self.data.sensordata[self._s_load]

@@ -4,5 +4,11 @@
 arguments and returning the exit code) as the parser's default.
 """
 
-COMMANDS = ("ssmr_mj.commands.demo",)
+COMMANDS = (
+    "ssmr_mj.commands.demo",
+    "ssmr_mj.commands.controllers",
+    "ssmr_mj.commands.run",
+    "ssmr_mj.commands.paper",
+    "ssmr_mj.commands.mjcf",
+)
 """Module names of the sub-commands, in the order ``ssmr --help`` lists them."""
