@@ -17,7 +17,7 @@
   </default>
 
   <worldbody>
-    <geom name="ground" size="13 9 0.5" pos="10 5 0" type="plane" contype="0" priority="1" friction="0.6" solref="0.01" rgba="0.55 0.55 0.5 1"/>
+    <geom name="ground" size="13 9 0.5" pos="10 5 0" type="plane" contype="0" priority="1" friction="0.6" solref="0.03" rgba="0.55 0.55 0.5 1"/>
     <light name="sun" pos="0 0 6" dir="0.188144 0.282216 -0.940721" type="directional"/>
     <body name="chassis" pos="0 0 0.15">
       <inertial pos="-0.1125 0 0.04" mass="4" diaginertia="0.0487801 0.226294 0.261975"/>

@@ -1,0 +1,35 @@
+"""MCAP run logs: writing (crash-safe), reading into numpy, recovering killed runs.
+
+See ``docs/logging.md`` for the topics, schemas, units and metadata.
+"""
+
+from ssmr_mj.mcaplog.errors import LogFileError, TruncatedLogWarning
+from ssmr_mj.mcaplog.reader import LogFile, TopicStats, open_log
+from ssmr_mj.mcaplog.recover import recover
+from ssmr_mj.mcaplog.writer import (
+    LogLevel,
+    RunLogger,
+    Transform,
+    diverged_status,
+    environment_metadata,
+    run_metadata,
+    to_ns,
+    yaw_quat_wxyz,
+)
+
+__all__ = [
+    "LogFile",
+    "LogFileError",
+    "LogLevel",
+    "RunLogger",
+    "TopicStats",
+    "Transform",
+    "TruncatedLogWarning",
+    "diverged_status",
+    "environment_metadata",
+    "open_log",
+    "recover",
+    "run_metadata",
+    "to_ns",
+    "yaw_quat_wxyz",
+]
