@@ -11,49 +11,9 @@ Run: ``.venv/bin/python bench/turn_loads.py [--radius 1.8] [--speed 1.0] [--mu 0
 from __future__ import annotations
 
 import argparse
-import dataclasses
 
-import numpy as np
-
-from ssmr_mj.params import SIGMA, RobotParams
-from ssmr_mj.plant import InitialState
-from ssmr_mj.sim import Simulation
-from ssmr_mj.terrain import make_terrain
-
-
-def steady_turn(robot: RobotParams, radius_m: float, speed_mps: float, mu: float) -> dict:
-    """Holds the turn for 8 s and returns load statistics over the last 4 s."""
-    terrain = dataclasses.replace(make_terrain("flat"), friction_mu=mu)
-    sim = Simulation(robot=robot, terrain=terrain)
-    omega_ref = speed_mps / radius_m
-    obs = sim.reset(InitialState(v_x_mps=speed_mps, omega_radps=omega_ref))
-    sigma = np.array(SIGMA)
-    int_v = int_w = 0.0
-    loads, rolls, pitches, yaw_rates = [], [], [], []
-    for k in range(800):
-        v, _, w = obs.body_velocity
-        ev, ew = speed_mps - v, omega_ref - w
-        int_v += ev * sim.control_period_s
-        int_w += ew * sim.control_period_s
-        common = 0.3 * ev + 0.6 * int_v
-        differential = 0.4 * ew + 1.0 * int_w
-        obs = sim.step(common + sigma * differential)
-        if k >= 400:
-            loads.append(obs.wheel_normal_load_n.copy())
-            w_, x_, y_, z_ = obs.imu_quat
-            rolls.append(np.arctan2(2 * (w_ * x_ + y_ * z_), 1 - 2 * (x_ * x_ + y_ * y_)))
-            pitches.append(np.arcsin(np.clip(2 * (w_ * y_ - z_ * x_), -1, 1)))
-            yaw_rates.append(obs.body_velocity[2])
-    loads = np.array(loads)
-    return {
-        "mean": loads.mean(axis=0),
-        "std": loads.std(axis=0),
-        "airborne": (loads <= 0).mean(axis=0),
-        "roll_deg": float(np.degrees(np.mean(rolls))),
-        "pitch_deg": float(np.degrees(np.mean(pitches))),
-        "yaw_rate": float(np.mean(yaw_rates)),
-        "torque": obs.motor_torque_nm,
-    }
+from ssmr_mj.params import RobotParams
+from ssmr_mj.suspension_study import steady_turn
 
 
 def main() -> None:

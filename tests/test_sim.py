@@ -11,6 +11,7 @@ from ssmr_mj.errors import ConfigError, PhysicsError
 from ssmr_mj.params import GRAVITY_MPS2, WHEELS, RobotParams
 from ssmr_mj.plant import InitialState
 from ssmr_mj.sim import Simulation
+from ssmr_mj.terrain import PRESET_NAMES, make_terrain
 
 
 @pytest.fixture(scope="module")
@@ -160,3 +161,15 @@ def test_observation_units_at_rest(flat):
     np.testing.assert_allclose(obs.imu_gyro_radps, 0, atol=1e-3)
     np.testing.assert_allclose(np.abs(obs.imu_quat), [1, 0, 0, 0], atol=1e-3)
     np.testing.assert_allclose(obs.suspension_deflection_m, 0, atol=1e-3)
+
+
+@pytest.mark.parametrize("terrain", PRESET_NAMES)
+def test_every_terrain_steps_under_random_torques_without_warnings(terrain):
+    sim = Simulation(terrain=make_terrain(terrain, seed=3))
+    sim.reset(InitialState(v_x_mps=0.5))
+    rng = np.random.default_rng(11)
+    for _ in range(500):  # 5 s
+        obs = sim.step(rng.uniform(-0.25, 0.25, 4))
+    assert int(np.sum(sim.data.warning.number)) == 0
+    assert np.isfinite(obs.pose).all()
+    assert sim.data.qpos[2] > 0.05  # still on its wheels, not fallen through the ground
