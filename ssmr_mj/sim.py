@@ -23,6 +23,9 @@ from ssmr_mj.scene import PhysicsOptions, build_spec, compile_spec
 STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
 """The state that makes a rerun bit-identical (time, qpos, qvel, act, ctrl, applied forces)."""
 
+FELL_OFF_Z_M = -2.0
+"""A chassis this low (world z, m) has left the terrain: no arena goes this deep."""
+
 _FATAL_WARNINGS = {
     int(mujoco.mjtWarning.mjWARN_BADQACC): "bad acceleration (unstable simulation)",
     int(mujoco.mjtWarning.mjWARN_BADQPOS): "bad position",
@@ -268,6 +271,8 @@ class Simulation:
                     raise PhysicsError(self.time_s, f"MuJoCo warning: {cause}")
         if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
             raise PhysicsError(self.time_s, "non-finite state")
+        if d.qpos[self._root_q + 2] < FELL_OFF_Z_M:
+            raise PhysicsError(self.time_s, "the robot fell off the edge of the arena")
 
     # --- observation ------------------------------------------------------------------------
     def yaw_rad(self) -> float:

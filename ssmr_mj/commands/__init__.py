@@ -6,6 +6,9 @@ arguments and returning the exit code) as the parser's default.
 
 COMMANDS = (
     "ssmr_mj.commands.demo",
+    "ssmr_mj.commands.controllers",
+    "ssmr_mj.commands.run",
+    "ssmr_mj.commands.paper",
     "ssmr_mj.commands.mjcf",
     "ssmr_mj.commands.inspect",
     "ssmr_mj.commands.recover",

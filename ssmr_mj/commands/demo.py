@@ -1,4 +1,9 @@
-"""``ssmr demo``: drive the robot open-loop over rough ground and summarise what happened."""
+"""``ssmr demo``: drive the robot open-loop over rough ground and summarise what happened.
+
+The command is a fixed motor-torque profile, left / right in N m: straight at 0.025 / 0.025
+for the first 40% of the run, a skid turn at -0.05 / 0.13 for the next 30% (about a quarter
+turn on class C ground), then straight again.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +13,20 @@ import time
 import numpy as np
 
 from ssmr_mj.plant import InitialState
+
+STRAIGHT_NM = (0.025, 0.025)
+"""Left and right motor torques while driving straight, N m."""
+TURN_NM = (-0.05, 0.13)
+"""Left and right motor torques while turning left, N m."""
+TURN_WINDOW = (0.4, 0.7)
+"""The share of the run (start, end) spent turning."""
+
+
+def torque_at(fraction: float) -> np.ndarray:
+    """Returns the (4,) motor torques at ``fraction`` (0..1) of the run, N m."""
+    turning = TURN_WINDOW[0] <= fraction < TURN_WINDOW[1]
+    left, right = TURN_NM if turning else STRAIGHT_NM
+    return np.array([left, right, left, right])
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -20,14 +39,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--terrain", default="iso-c", help="terrain name (default iso-c)")
     parser.add_argument("--duration", type=float, default=10.0, help="simulated seconds")
     parser.add_argument("--seed", type=int, default=0, help="terrain seed")
-    parser.add_argument(
-        "--torque",
-        type=float,
-        nargs=2,
-        default=(0.06, 0.09),
-        metavar=("LEFT", "RIGHT"),
-        help="motor torques of the left and right wheels, N m (default 0.06 0.09)",
-    )
     parser.set_defaults(func=run)
 
 
@@ -42,23 +53,21 @@ def run(args: argparse.Namespace) -> int:
     terrain = make_terrain(args.terrain, seed=args.seed)
     sim = Simulation(terrain=terrain)
     obs = sim.reset(InitialState())
-    left, right = args.torque
-    command = np.array([left, right, left, right])
     steps = round(args.duration / sim.control_period_s)
     loads = np.empty((steps, 4))
     deflection = np.empty((steps, 4))
     speed = np.empty(steps)
     start = time.perf_counter()
     for k in range(steps):
-        obs = sim.step(command)
+        obs = sim.step(torque_at(k / steps))
         loads[k] = obs.wheel_normal_load_n
         deflection[k] = obs.suspension_deflection_m
         speed[k] = obs.body_velocity[0]
     wall = time.perf_counter() - start
     x, y, yaw = obs.pose
     print(
-        f"ssmr demo: {args.duration:.1f} s on {args.terrain} (seed {args.seed}), "
-        f"motor torques left {left} / right {right} N m"
+        f"ssmr demo: {args.duration:.1f} s on {args.terrain} (seed {args.seed}), open-loop "
+        f"motor torques left/right: straight {STRAIGHT_NM}, turn {TURN_NM} N m"
     )
     print(f"  travelled to x = {x:.2f} m, y = {y:.2f} m, heading {np.degrees(yaw):.1f} deg")
     print(f"  forward speed mean {speed.mean():.2f} m/s, final {speed[-1]:.2f} m/s")

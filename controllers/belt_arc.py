@@ -1,0 +1,187 @@
+"""Lower level: adaptive robust control of the belt drives, SPEC 7 (the paper's Section 3.3).
+
+The paper's torque error u_ri - u_roi of (32) cannot be measured; this layer instead tracks the
+wheel motion that produces the allocated force F_xi*, with r F_xi* as feedforward:
+
+- reference slip s_x* from F_x(s_x; s_yi) = F_xi* (the allocation passes it in),
+- reference wheel speed thetadot_di = (v_x + sigma_i (b/2) omega + s_x*) / r, theta_di its
+  integral (started at the measured angle), thetaddot_di its derivative through a first-order
+  filter (time constant ``accel_filter_s``),
+- e = theta_i - theta_di, s_th = edot + c_th e,
+  psi = [thetaddot_di - c_th edot, (2/pi) atan(thetadot_i / w0), thetadot_i, 1],
+  vartheta = [J_eq, A_f, c_eq, D],
+- k tau_mi = r F_xi* + psi^T varthetahat - k_r s_th, varthetahat <- Proj(-Gamma_r psi s_th).
+
+With the rigid-belt wheel model J_eq thetaddot + c_eq thetadot + A_f S + D = k tau - r F_x this
+gives J_eq sdot_th = -k_r s_th + psi^T varthetatilde + r (F_x* - F_x).
+
+Encoders: ``encoder="motor"`` (default) closes the loop on the motor encoders divided by k,
+collocated with the actuator; with a compliant belt a 100 Hz loop closed on the wheel encoder
+excites the belt mode (SPEC 7). ``encoder="wheel"`` is there to show that.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ssmr_mj.controllers.adaptation import ProjectedAdaptation
+from ssmr_mj.errors import ConfigError
+from ssmr_mj.params import SIGMA, RobotParams
+
+TWO_OVER_PI = 2.0 / math.pi
+
+DRIVE_PARAMETER_NAMES = ("J_eq", "A_f", "c_eq", "D")
+"""Order of vartheta: kg m^2, N m, N m s/rad, N m (all at the wheel)."""
+
+
+@dataclass(frozen=True)
+class BeltArcGains:
+    """Gains of the belt-drive ARC (SPEC 7 defaults).
+
+    Attributes:
+        c_th_1ps: c_th of s_th = edot + c_th e, 1/s.
+        k_r_nmsprad: k_r, N m s/rad (rigid-belt stability needs k_r T_s / J_eq <= ~0.7).
+        accel_filter_s: time constant of the thetaddot_d derivative filter, s.
+        shaft_speed_scale_radps: w0 of the Coulomb regressor atan(thetadot / w0), rad/s.
+        vartheta_initial: initial [J_eq, A_f, c_eq, D]; None: the robot's nominal values.
+        vartheta_min: lower bounds (SPEC 2's ranges reflected to the wheel).
+        vartheta_max: upper bounds.
+        gamma: Gamma_r diagonal (J_eq, A_f fixed; c_eq and D adapt).
+        encoder: "motor" (collocated, default) or "wheel": which encoder the loop reads.
+        max_angle_error_rad: anti-windup: theta_di is dragged along so that |e| never exceeds
+            this, rad (while the motor saturates the reference would otherwise run away).
+    """
+
+    c_th_1ps: float = 5.0
+    k_r_nmsprad: float = 4.6
+    accel_filter_s: float = 0.02
+    shaft_speed_scale_radps: float = 0.05
+    vartheta_initial: tuple[float, float, float, float] | None = None
+    vartheta_min: tuple[float, float, float, float] = (0.07, 0.02, 0.06, -1.8)
+    vartheta_max: tuple[float, float, float, float] = (0.27, 0.15, 0.12, 1.8)
+    gamma: tuple[float, float, float, float] = (0.0, 0.0, 0.05, 2.0)
+    encoder: str = "motor"
+    max_angle_error_rad: float = 1.0
+
+    def __post_init__(self) -> None:
+        """Rejects an unknown encoder."""
+        if self.encoder not in ("motor", "wheel"):
+            raise ConfigError(f"belt gains.encoder: 'motor' or 'wheel', got {self.encoder!r}")
+
+
+class BeltArc:
+    """Four belt-drive ARC loops (one per wheel) on plain floats.
+
+    Attributes:
+        reference_speed_radps: thetadot_di (4,), rad/s.
+        reference_angle_rad: theta_di (4,), rad.
+        reference_accel_radps2: filtered thetaddot_di (4,), rad/s^2.
+        sliding_radps: s_th (4,), rad/s.
+        motor_torque_nm: tau_mi (4,) after the limit, N m.
+        saturated: (4,) True where the motor limit cut the command.
+        adaptation: one ``ProjectedAdaptation`` per wheel.
+    """
+
+    def __init__(self, gains: BeltArcGains, robot: RobotParams, control_period_s: float) -> None:
+        self.gains = gains
+        self.robot = robot
+        self.control_period_s = float(control_period_s)
+        self._r = robot.wheel_radius_m
+        self._half_b = robot.track_m / 2
+        self._k = robot.drive_ratio
+        self._tau_max = robot.motor_torque_limit_nm
+        initial = gains.vartheta_initial
+        if initial is None:
+            initial = (
+                robot.reflected_inertia_kgm2,
+                robot.shaft_friction_nm,
+                robot.drive_damping_nms,
+                0.0,
+            )
+        try:
+            self.adaptation = [
+                ProjectedAdaptation(initial, gains.gamma, gains.vartheta_min, gains.vartheta_max)
+                for _ in range(4)
+            ]
+        except ValueError as error:
+            raise ConfigError(f"belt gains: {error}") from None
+        self.reset()
+
+    def reset(self) -> None:
+        """Restores the initial estimates; the reference angle restarts at the next step."""
+        for ad in self.adaptation:
+            ad.reset()
+        self._started = False
+        self.reference_speed_radps = [0.0] * 4
+        self.reference_angle_rad = [0.0] * 4
+        self.reference_accel_radps2 = [0.0] * 4
+        self.sliding_radps = [0.0] * 4
+        self.motor_torque_nm = [0.0] * 4
+        self.saturated = [False] * 4
+
+    def step(
+        self,
+        force_n: list[float],
+        slip_mps: list[float],
+        v_x: float,
+        omega: float,
+        angle_rad: list[float],
+        speed_radps: list[float],
+    ) -> list[float]:
+        """Returns the motor torques tau_mi (4,), N m, for the allocated forces.
+
+        Args:
+            force_n: F_xi* (4,), N.
+            slip_mps: reference slip s_x* (4,) giving F_xi*, m/s.
+            v_x: body forward speed, m/s.
+            omega: yaw rate, rad/s.
+            angle_rad: wheel angles theta_i (4,) from the chosen encoder, rad.
+            speed_radps: wheel speeds thetadot_i (4,) from the chosen encoder, rad/s.
+        """
+        gn, ts, r, k = self.gains, self.control_period_s, self._r, self._k
+        c_th, k_r, w0 = gn.c_th_1ps, gn.k_r_nmsprad, gn.shaft_speed_scale_radps
+        filt = ts / (gn.accel_filter_s + ts)
+        ref_w, ref_a, ref_acc = (
+            self.reference_speed_radps,
+            self.reference_angle_rad,
+            self.reference_accel_radps2,
+        )
+        lim = self._tau_max
+        for i in range(4):
+            wd = (v_x + SIGMA[i] * self._half_b * omega + slip_mps[i]) / r
+            if self._started:
+                ref_a[i] += 0.5 * ts * (wd + ref_w[i])  # trapezoidal integral of thetadot_d
+                ref_acc[i] += filt * ((wd - ref_w[i]) / ts - ref_acc[i])
+            else:
+                ref_a[i] = angle_rad[i]
+                ref_acc[i] = 0.0
+            ref_w[i] = wd
+            e = angle_rad[i] - ref_a[i]
+            if abs(e) > gn.max_angle_error_rad:
+                e = math.copysign(gn.max_angle_error_rad, e)
+                ref_a[i] = angle_rad[i] - e
+            ed = speed_radps[i] - wd
+            s_th = ed + c_th * e
+            psi = (
+                ref_acc[i] - c_th * ed,
+                TWO_OVER_PI * math.atan(speed_radps[i] / w0),
+                speed_radps[i],
+                1.0,
+            )
+            est = self.adaptation[i].estimate
+            wheel_torque = (
+                r * force_n[i]
+                + psi[0] * est[0]
+                + psi[1] * est[1]
+                + psi[2] * est[2]
+                + psi[3] * est[3]
+                - k_r * s_th
+            )
+            tau = wheel_torque / k
+            self.saturated[i] = abs(tau) > lim
+            self.motor_torque_nm[i] = min(max(tau, -lim), lim)
+            self.sliding_radps[i] = s_th
+            self.adaptation[i].update((-psi[0] * s_th, -psi[1] * s_th, -psi[2] * s_th, -s_th), ts)
+        self._started = True
+        return self.motor_torque_nm

@@ -1,0 +1,226 @@
+"""Upper level: adaptive robust control (ARC) of the chassis, SPEC 5 (the paper's Section 3.1).
+
+The tracked point o_z = [x + L cos phi, y + L sin phi] obeys, with v_y moved into the
+disturbance, the reduced model
+
+    Mbar oddot_z + Cbar odot_z = F_z + d_x h + (d_phi / L) n,   F_z = u_x h + (u_phi / L) n
+    Mbar = m h h^T + (J / L^2) n n^T,   Cbar = omega (m h n^T - (J / L^2) n h^T)
+
+(Mbardot - 2 Cbar is skew). With e = o_z - o_d, s = edot + Lambda e, odot_r = odot_d - Lambda e
+and oddot_r = oddot_d - Lambda edot it reads Mbar sdot + Cbar s = F_z - Y theta, where
+
+    Y theta = Mbar oddot_r + Cbar odot_r - d_x h - (d_phi / L) n + (M_r tanh(omega / w_s) / L) n
+
+with theta = [m, J, d_x, d_y, d_phi, M_r] (d_y has a zero column; M_r, the lateral-friction
+yaw moment, is optional and off by default). Control and adaptation:
+
+    F_z = Y thetahat - K_s s,   K_s = k_h h h^T + k_n n n^T
+    thetahat <- clip(thetahat - T_s Gamma Y^T s, theta_min, theta_max)
+
+The wheels' reflected inertia (4 J_eq / r^2 ~ 30 kg) is not in this model: the proposed
+controller's belt ARC compensates it (its J_eq thetaddot_d term); the dynamics baseline leaves it
+to the feedback and to the d_x / d_phi adaptation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ssmr_mj.controllers.adaptation import ProjectedAdaptation
+from ssmr_mj.errors import ConfigError
+from ssmr_mj.params import RobotParams
+
+PAPER_GAIN = 4.6
+"""The paper's K2 = 4.6 (Section 4.2), N s/m on h and N s/m / L^2 on n in SPEC 5's form."""
+
+PRESETS = {
+    # name: (k_h N s/m, k_n N s/m; None: PAPER_GAIN / L^2)
+    "paper": (PAPER_GAIN, None),
+    "tuned": (200.0, 600.0),
+}
+"""Feedback gain presets of SPEC 5."""
+
+PARAMETER_NAMES = ("m", "J", "d_x", "d_y", "d_phi", "M_r")
+"""Order of theta: kg, kg m^2, N, N, N m, N m."""
+
+
+@dataclass(frozen=True)
+class ChassisArcGains:
+    """Gains of the chassis ARC (SPEC 5 defaults).
+
+    Attributes:
+        preset: "paper" (k_h = 4.6, k_n = 4.6 / L^2: weak) or "tuned" (200, 600 N s/m).
+        k_h_nspm: overrides the preset's gain along the heading h, N s/m.
+        k_n_nspm: overrides the preset's gain along the normal n, N s/m.
+        lambda_1ps: Lambda (scalar times identity), 1/s.
+        theta_initial: thetahat(0) (6,) in PARAMETER_NAMES order; None: the robot's nominal
+            m and J, zeros elsewhere (SPEC 5's [18, 2.12, 0, 0, 0]).
+        theta_min: lower bounds (6,).
+        theta_max: upper bounds (6,).
+        gamma: adaptation rates Gamma diagonal (6,); the paper's diag(0, 0, 46, 0, 46).
+        yaw_friction_speed_scale_radps: w_s of the M_r column tanh(omega / w_s), rad/s.
+    """
+
+    preset: str = "tuned"
+    k_h_nspm: float | None = None
+    k_n_nspm: float | None = None
+    lambda_1ps: float = 5.0
+    theta_initial: tuple[float, ...] | None = None
+    theta_min: tuple[float, ...] = (10.0, 1.8, -50.0, -50.0, -50.0, 0.0)
+    theta_max: tuple[float, ...] = (30.0, 4.2, 50.0, 50.0, 50.0, 60.0)
+    gamma: tuple[float, ...] = (0.0, 0.0, 46.0, 0.0, 46.0, 0.0)
+    yaw_friction_speed_scale_radps: float = 0.05
+
+    def __post_init__(self) -> None:
+        """Rejects an unknown preset and vectors of the wrong length."""
+        if self.preset not in PRESETS:
+            raise ConfigError(f"chassis preset {self.preset!r}; allowed: {', '.join(PRESETS)}")
+        for name in ("theta_min", "theta_max", "gamma"):
+            if len(getattr(self, name)) != len(PARAMETER_NAMES):
+                raise ConfigError(f"chassis gains.{name}: need {len(PARAMETER_NAMES)} values")
+        if self.theta_initial is not None and len(self.theta_initial) != len(PARAMETER_NAMES):
+            raise ConfigError(f"chassis gains.theta_initial: need {len(PARAMETER_NAMES)} values")
+
+    def feedback_gains(self, lookahead_m: float) -> tuple[float, float]:
+        """Returns (k_h, k_n), N s/m, after the preset and the overrides."""
+        k_h, k_n = PRESETS[self.preset]
+        if k_n is None:
+            k_n = PAPER_GAIN / lookahead_m**2
+        return (
+            k_h if self.k_h_nspm is None else self.k_h_nspm,
+            k_n if self.k_n_nspm is None else self.k_n_nspm,
+        )
+
+
+def regressor(
+    yaw_rad: float,
+    omega_radps: float,
+    odot_r: np.ndarray,
+    oddot_r: np.ndarray,
+    lookahead_m: float,
+    yaw_friction_speed_scale_radps: float = 0.05,
+) -> np.ndarray:
+    """Returns the chassis regressor Y (2 x 6) of SPEC 5 (for tests and analysis).
+
+    Args:
+        yaw_rad: phi, rad.
+        omega_radps: yaw rate, rad/s.
+        odot_r: (2,) reference velocity odot_d - Lambda e, m/s.
+        oddot_r: (2,) reference acceleration oddot_d - Lambda edot, m/s^2.
+        lookahead_m: L, m.
+        yaw_friction_speed_scale_radps: w_s of the M_r column, rad/s.
+    """
+    h = np.array((math.cos(yaw_rad), math.sin(yaw_rad)))
+    n = np.array((-h[1], h[0]))
+    w, L = omega_radps, lookahead_m
+    cols = (
+        h * (h @ oddot_r + w * (n @ odot_r)),
+        n * (n @ oddot_r - w * (h @ odot_r)) / L**2,
+        -h,
+        np.zeros(2),
+        -n / L,
+        n * math.tanh(w / yaw_friction_speed_scale_radps) / L,
+    )
+    return np.stack(cols, axis=1)
+
+
+class ChassisArc:
+    """The chassis ARC law on plain floats (one ``step`` costs a few microseconds).
+
+    Attributes:
+        error_m: (e_x, e_y) of the last step, m.
+        sliding_mps: (s_x, s_y) of the last step, m/s.
+        force_n: (u_x N, u_phi N m) of the last step.
+        adaptation: the projected adaptation of theta (estimate in PARAMETER_NAMES order).
+    """
+
+    def __init__(
+        self,
+        gains: ChassisArcGains,
+        robot: RobotParams,
+        lookahead_m: float,
+        control_period_s: float,
+    ) -> None:
+        if lookahead_m <= 0:
+            raise ConfigError(f"lookahead_m: must be > 0 (det T2 = L), got {lookahead_m}")
+        self.gains = gains
+        self.lookahead_m = float(lookahead_m)
+        self.control_period_s = float(control_period_s)
+        self.k_h, self.k_n = gains.feedback_gains(lookahead_m)
+        initial = gains.theta_initial
+        if initial is None:
+            initial = (robot.total_mass_kg, robot.yaw_inertia_kgm2, 0.0, 0.0, 0.0, 0.0)
+        try:
+            self.adaptation = ProjectedAdaptation(
+                initial, gains.gamma, gains.theta_min, gains.theta_max
+            )
+        except ValueError as error:
+            raise ConfigError(f"chassis gains: {error}") from None
+        self.error_m = (0.0, 0.0)
+        self.sliding_mps = (0.0, 0.0)
+        self.force_n = (0.0, 0.0)
+
+    def reset(self) -> None:
+        """Restores the initial estimates."""
+        self.adaptation.reset()
+        self.error_m = (0.0, 0.0)
+        self.sliding_mps = (0.0, 0.0)
+        self.force_n = (0.0, 0.0)
+
+    def step(
+        self,
+        pose: np.ndarray,
+        body_velocity: np.ndarray,
+        ref_pos: np.ndarray,
+        ref_vel: np.ndarray,
+        ref_acc: np.ndarray,
+        *,
+        adapt: bool = True,
+    ) -> tuple[float, float]:
+        """Computes the chassis force and yaw moment for one control period.
+
+        Args:
+            pose: (3,) x m, y m, phi rad.
+            body_velocity: (3,) v_x m/s, v_y m/s, omega rad/s.
+            ref_pos: (2,) o_d, m.
+            ref_vel: (2,) odot_d, m/s.
+            ref_acc: (2,) oddot_d, m/s^2.
+            adapt: update thetahat after computing the control.
+
+        Returns:
+            (u_x N, u_phi N m): total longitudinal force and total yaw moment to apply.
+        """
+        L, lam = self.lookahead_m, self.gains.lambda_1ps
+        x, y, phi = float(pose[0]), float(pose[1]), float(pose[2])
+        vx, vy, w = float(body_velocity[0]), float(body_velocity[1]), float(body_velocity[2])
+        c, s = math.cos(phi), math.sin(phi)
+        # measured o_z and odot_z (v_y included: it is what the sensors see)
+        ozx, ozy = x + L * c, y + L * s
+        xd, yd = vx * c - vy * s, vx * s + vy * c
+        ozdx, ozdy = xd - L * w * s, yd + L * w * c
+        ex, ey = ozx - float(ref_pos[0]), ozy - float(ref_pos[1])
+        edx, edy = ozdx - float(ref_vel[0]), ozdy - float(ref_vel[1])
+        sx, sy = edx + lam * ex, edy + lam * ey
+        rvx, rvy = float(ref_vel[0]) - lam * ex, float(ref_vel[1]) - lam * ey
+        rax, ray = float(ref_acc[0]) - lam * edx, float(ref_acc[1]) - lam * edy
+        hr1, nr1 = c * rvx + s * rvy, -s * rvx + c * rvy
+        hr2, nr2 = c * rax + s * ray, -s * rax + c * ray
+        hs, ns = c * sx + s * sy, -s * sx + c * sy
+        th = self.adaptation.estimate
+        y_m = hr2 + w * nr1  # h-component of the m column
+        y_j = (nr2 - w * hr1) / (L * L)  # n-component of the J column
+        y_mr = math.tanh(w / self.gains.yaw_friction_speed_scale_radps) / L
+        # u_x = h^T F_z, u_phi = L n^T F_z with F_z = Y thetahat - K_s s
+        u_x = th[0] * y_m - th[2] - self.k_h * hs
+        u_phi = L * (th[1] * y_j - th[4] / L + th[5] * y_mr - self.k_n * ns)
+        if adapt:
+            # eta = -Y^T s
+            eta = (-y_m * hs, -y_j * ns, hs, 0.0, ns / L, -y_mr * ns)
+            self.adaptation.update(eta, self.control_period_s)
+        self.error_m = (ex, ey)
+        self.sliding_mps = (sx, sy)
+        self.force_n = (u_x, u_phi)
+        return u_x, u_phi

@@ -1,0 +1,146 @@
+"""``ssmr run``: one closed-loop run, printed as a metrics table or one JSON object."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+from typing import Any
+
+from ssmr_mj.errors import ConfigError
+from ssmr_mj.metrics import METRIC_UNITS
+from ssmr_mj.params import RobotParams
+from ssmr_mj.plant_factory import PLANTS, make_plant
+from ssmr_mj.registry import create_controller, get_controller_class
+from ssmr_mj.runner import RunResult, run_closed_loop
+from ssmr_mj.trajectories import TRAJECTORIES, make_trajectory
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    """Registers the ``run`` sub-command."""
+    p = subparsers.add_parser(
+        "run", help="run one controller on one trajectory", description=__doc__
+    )
+    p.add_argument("--controller", required=True, help="registry name or module:Class")
+    p.add_argument("--trajectory", required=True, help=f"one of: {', '.join(TRAJECTORIES)}")
+    p.add_argument(
+        "--plant", default="mujoco", help=f"one of: {', '.join(PLANTS)} (default mujoco)"
+    )
+    p.add_argument("--terrain", default=None, help="terrain name (MuJoCo plant)")
+    p.add_argument("--duration", type=float, default=None, help="s (default: the trajectory's)")
+    p.add_argument("--lookahead", type=float, default=0.3, help="L, m (default 0.3)")
+    p.add_argument("--preset", default=None, help="chassis ARC preset: tuned or paper")
+    p.add_argument("--gains", default=None, help="JSON object of gains fields")
+    p.add_argument(
+        "--traj-param", action="append", default=[], metavar="KEY=JSON", help="trajectory field"
+    )
+    p.add_argument("--start", default="trajectory", choices=("trajectory", "rest"))
+    p.add_argument("--friction", type=float, default=None, help="true tyre friction f_k")
+    p.add_argument("--physics-timestep", type=float, default=None, help="s")
+    p.add_argument("--control-period", type=float, default=0.01, help="s (default 0.01)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=run)
+
+
+def parse_json_object(text: str | None, what: str) -> dict[str, Any]:
+    """Returns the dict in ``text`` (None: empty); raises ConfigError on bad JSON."""
+    if not text:
+        return {}
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise ConfigError(f"{what}: not valid JSON ({error.msg})") from None
+    if not isinstance(value, dict):
+        raise ConfigError(f"{what}: expected a JSON object")
+    return value
+
+
+def controller_gains(name: str, preset: str | None, gains: dict[str, Any]) -> dict[str, Any]:
+    """Merges a chassis ``preset`` into ``gains`` for controllers that have a chassis block."""
+    if preset is None:
+        return gains
+    cls = get_controller_class(name)
+    gains_type = getattr(cls, "gains_type", None)
+    names = {f.name for f in dataclasses.fields(gains_type)} if gains_type else set()
+    if "chassis" not in names:
+        raise ConfigError(f"--preset: controller {name!r} has no chassis ARC")
+    chassis = dict(gains.get("chassis", {}))
+    chassis["preset"] = preset
+    return {**gains, "chassis": chassis}
+
+
+def preset_of(controller: Any) -> str | None:
+    """Returns the chassis preset a controller instance uses, or None."""
+    chassis = getattr(getattr(controller, "gains", None), "chassis", None)
+    return getattr(chassis, "preset", None)
+
+
+def trajectory_params(items: list[str]) -> dict[str, Any]:
+    """Parses KEY=JSON items (bare strings allowed) into a dict."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"--traj-param {item!r}: expected KEY=VALUE")
+        try:
+            out[key] = json.loads(text)
+        except json.JSONDecodeError:
+            out[key] = text
+    return out
+
+
+def finite_or_none(value: float) -> float | None:
+    """Returns ``value`` or None if it is not finite (JSON has no NaN)."""
+    return value if math.isfinite(value) else None
+
+
+def execute(args: argparse.Namespace) -> tuple[RunResult, dict[str, Any]]:
+    """Builds everything from ``args`` and runs; returns the result and its description."""
+    trajectory = make_trajectory(args.trajectory, **trajectory_params(args.traj_param))
+    gains = controller_gains(args.controller, args.preset, parse_json_object(args.gains, "--gains"))
+    controller = create_controller(args.controller, gains)
+    nominal = RobotParams()
+    true_robot = nominal if args.friction is None else nominal.replace(tyre_friction=args.friction)
+    plant = make_plant(
+        args.plant,
+        robot=true_robot,
+        terrain=args.terrain,
+        physics_timestep_s=args.physics_timestep,
+        control_period_s=args.control_period,
+    )
+    duration = args.duration if args.duration is not None else trajectory.default_duration_s
+    result = run_closed_loop(
+        plant,
+        controller,
+        trajectory,
+        duration_s=duration,
+        lookahead_m=args.lookahead,
+        start=args.start,
+        seed=args.seed,
+        controller_robot=nominal,
+        record_internals=False,
+    )
+    about = {
+        "controller": args.controller,
+        "trajectory": args.trajectory,
+        "plant": args.plant,
+        "terrain": args.terrain,
+        "preset": preset_of(controller),
+        "lookahead_m": args.lookahead,
+    }
+    return result, about
+
+
+def run(args: argparse.Namespace) -> int:
+    """Runs and prints the metrics."""
+    result, about = execute(args)
+    if args.json:
+        out = {**about, **{k: finite_or_none(v) for k, v in result.metrics.items()}}
+        print(json.dumps(out, sort_keys=False))
+        return 0
+    print(", ".join(f"{k}={v}" for k, v in about.items() if v is not None))
+    for key, value in result.metrics.items():
+        print(f"  {key:<28} {value:12.4e}  {METRIC_UNITS.get(key, '')}")
+    return 0

@@ -1,0 +1,164 @@
+"""Controllers by name: the built-ins, third-party plug-ins, and ``module:Class`` paths.
+
+- Built-ins: ``kinematic_pid``, ``dynamic_arc``, ``coordinated_arc`` (lazy ``module:Class``).
+- Plug-ins: entry points in the group ``ssmr_mj.controllers`` (``importlib.metadata``), e.g.
+  in a plug-in's pyproject.toml::
+
+      [project.entry-points."ssmr_mj.controllers"]
+      my_ctrl = "my_pkg.ctrl:MyController"
+
+  Set the environment variable ``SSMR_MJ_DISABLE_PLUGINS=1`` to ignore them.
+- Anything else containing ``:`` is imported as ``module:Class``.
+
+A name defined twice (two plug-ins, or a plug-in shadowing a built-in) raises ``ConfigError``.
+A controller class may declare ``gains_type`` (a frozen dataclass); ``create_controller`` then
+builds it from a plain dict (nested dicts for nested dataclasses) and passes it positionally.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import importlib.metadata
+import os
+import typing
+from dataclasses import dataclass
+from typing import Any
+
+from ssmr_mj.controller import Controller
+from ssmr_mj.errors import ConfigError
+
+ENTRY_POINT_GROUP = "ssmr_mj.controllers"
+"""Entry-point group third-party controllers register in."""
+
+DISABLE_PLUGINS_ENV = "SSMR_MJ_DISABLE_PLUGINS"
+"""Environment variable that, set to 1, hides third-party controllers."""
+
+BUILTINS = {
+    "kinematic_pid": "ssmr_mj.controllers.kinematic_pid:KinematicPid",
+    "dynamic_arc": "ssmr_mj.controllers.dynamic_arc:DynamicArc",
+    "coordinated_arc": "ssmr_mj.controllers.coordinated_arc:CoordinatedArc",
+}
+"""Built-in controllers: name -> ``module:Class``."""
+
+
+@dataclass(frozen=True)
+class ControllerEntry:
+    """One registered controller.
+
+    Attributes:
+        name: registry name.
+        target: ``module:Class``.
+        source: "builtin" or the distribution that provides the entry point.
+    """
+
+    name: str
+    target: str
+    source: str
+
+    def load(self) -> type[Controller]:
+        """Imports and returns the controller class."""
+        return _import_target(self.target)
+
+
+def _import_target(target: str) -> type[Controller]:
+    module_name, _, attr = target.partition(":")
+    if not module_name or not attr:
+        raise ConfigError(f"controller {target!r}: expected 'module:Class'")
+    try:
+        obj: Any = importlib.import_module(module_name)
+        for part in attr.split("."):
+            obj = getattr(obj, part)
+    except (ImportError, AttributeError) as error:
+        raise ConfigError(f"controller {target!r}: cannot import ({error})") from None
+    if not (isinstance(obj, type) and issubclass(obj, Controller)):
+        raise ConfigError(f"controller {target!r}: not a subclass of ssmr_mj.controller.Controller")
+    return obj
+
+
+def available_controllers() -> dict[str, ControllerEntry]:
+    """Returns every registered controller by name (built-ins first, then plug-ins).
+
+    Raises:
+        ConfigError: two different definitions of one name.
+    """
+    entries = {name: ControllerEntry(name, target, "builtin") for name, target in BUILTINS.items()}
+    if os.environ.get(DISABLE_PLUGINS_ENV, "") in ("", "0"):
+        for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+            dist = getattr(ep, "dist", None)
+            source = f"{dist.name} {dist.version}" if dist is not None else "entry point"
+            old = entries.get(ep.name)
+            if old is not None:
+                if old.target == ep.value:  # the same distribution seen twice on sys.path
+                    continue
+                raise ConfigError(
+                    f"controller name {ep.name!r} defined twice: {old.target} ({old.source}) "
+                    f"and {ep.value} ({source})"
+                )
+            entries[ep.name] = ControllerEntry(ep.name, ep.value, source)
+    return entries
+
+
+def get_controller_class(name: str) -> type[Controller]:
+    """Returns the controller class registered as ``name`` (or a ``module:Class`` path).
+
+    Raises:
+        ConfigError: unknown name (the message lists the available ones) or import failure.
+    """
+    entries = available_controllers()
+    if name in entries:
+        return entries[name].load()
+    if ":" in name:
+        return _import_target(name)
+    raise ConfigError(
+        f"unknown controller {name!r}; available: {', '.join(entries)} (or 'module:Class')"
+    )
+
+
+def gains_from_dict(gains_type: type, values: dict[str, Any] | None, where: str = "gains") -> Any:
+    """Builds the frozen gains dataclass ``gains_type`` from plain values.
+
+    Nested dataclass fields take nested dicts; lists become tuples.
+
+    Raises:
+        ConfigError: unknown field (the message lists the allowed ones) or a bad value.
+    """
+    values = dict(values or {})
+    fields = {f.name: f for f in dataclasses.fields(gains_type) if f.init}
+    unknown = sorted(set(values) - set(fields))
+    if unknown:
+        raise ConfigError(f"{where}: unknown field(s) {unknown}; allowed: {sorted(fields)}")
+    hints = typing.get_type_hints(gains_type)
+    kwargs: dict[str, Any] = {}
+    for key, value in values.items():
+        hint = hints.get(key)
+        if isinstance(hint, type) and dataclasses.is_dataclass(hint) and isinstance(value, dict):
+            kwargs[key] = gains_from_dict(hint, value, f"{where}.{key}")
+        elif isinstance(value, list):
+            kwargs[key] = tuple(value)
+        else:
+            kwargs[key] = value
+    try:
+        return gains_type(**kwargs)
+    except (TypeError, ValueError) as error:
+        if isinstance(error, ConfigError):
+            raise
+        raise ConfigError(f"{where}: {error}") from None
+
+
+def create_controller(name: str, gains: dict[str, Any] | None = None) -> Controller:
+    """Returns a new controller by registry name (or ``module:Class``) with ``gains``.
+
+    Args:
+        name: a name of ``available_controllers()`` or ``module:Class``.
+        gains: field values of the controller's ``gains_type`` (nested dicts for nested
+            blocks); for a class without ``gains_type``, keyword arguments of its constructor.
+    """
+    cls = get_controller_class(name)
+    gains_type = getattr(cls, "gains_type", None)
+    if gains_type is not None and dataclasses.is_dataclass(gains_type):
+        return cls(gains_from_dict(gains_type, gains, f"{name} gains"))  # type: ignore[call-arg]
+    try:
+        return cls(**(gains or {}))
+    except TypeError as error:
+        raise ConfigError(f"{name} gains: {error}") from None

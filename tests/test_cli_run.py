@@ -1,0 +1,129 @@
+import json
+
+import pytest
+from plugin_fixture import write_plugin
+
+from ssmr_mj import cli
+
+MINE = ("ssmr_mj.commands.controllers", "ssmr_mj.commands.run", "ssmr_mj.commands.paper")
+
+
+@pytest.fixture(autouse=True)
+def only_these_commands(monkeypatch):
+    # independent of the other sub-commands' modules
+    monkeypatch.setattr(cli, "COMMANDS", MINE)
+
+
+def test_run_json_has_the_paper_columns(capsys):
+    rc = cli.main(
+        [
+            "run",
+            "--controller",
+            "coordinated_arc",
+            "--trajectory",
+            "s",
+            "--plant",
+            "reference",
+            "--duration",
+            "2",
+            "--json",
+        ]
+    )
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("e_x_rms", "e_x_max", "e_y_rms", "e_y_max", "e_r_rms", "e_r_max"):
+        assert isinstance(out[key], float)
+    assert out["preset"] == "tuned" and out["plant"] == "reference"
+
+
+def test_run_table_with_preset_and_trajectory_parameter(capsys):
+    rc = cli.main(
+        [
+            "run",
+            "--controller",
+            "dynamic_arc",
+            "--trajectory",
+            "circle",
+            "--traj-param",
+            "radius_m=3",
+            "--plant",
+            "reference",
+            "--duration",
+            "1",
+            "--preset",
+            "paper",
+        ]
+    )
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "preset=paper" in out and "e_x_rms" in out and "m/s" in out
+
+
+@pytest.mark.parametrize(
+    "argv, fragment",
+    [
+        (["--controller", "nope", "--trajectory", "s"], "available: kinematic_pid"),
+        (["--controller", "kinematic_pid", "--trajectory", "octagon"], "allowed: s, figure8"),
+        (["--controller", "dynamic_arc", "--trajectory", "s", "--gains", "{bad"], "not valid JSON"),
+        (["--controller", "kinematic_pid", "--trajectory", "s", "--preset", "paper"], "no chassis"),
+        (["--controller", "kinematic_pid", "--trajectory", "s", "--terrain", "iso-c"], "flat"),
+        (
+            ["--controller", "kinematic_pid", "--trajectory", "s", "--plant", "moon"],
+            "unknown plant",
+        ),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(argv, fragment, capsys):
+    argv = ["run", *argv]
+    if "--plant" not in argv:
+        argv += ["--plant", "reference"]
+    rc = cli.main([*argv, "--duration", "0.1"])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert fragment in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_plugin_shows_up_in_controllers_and_runs(tmp_path, monkeypatch, capsys):
+    write_plugin(tmp_path, "ssmr-cli-plugin", {"hold_still": "ssmr_test_plugin:HoldStill"})
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert cli.main(["controllers"]) == 0
+    out = capsys.readouterr().out
+    assert "hold_still" in out and "test plug-in: constant small torque" in out
+    assert "coordinated_arc" in out
+    rc = cli.main(
+        [
+            "run",
+            "--controller",
+            "hold_still",
+            "--trajectory",
+            "line",
+            "--plant",
+            "reference",
+            "--duration",
+            "0.5",
+            "--json",
+            "--gains",
+            '{"torque_nm": 0.0}',
+        ]
+    )
+    assert rc == 0
+    assert json.loads(capsys.readouterr().out)["controller"] == "hold_still"
+
+
+def test_paper_quick_prints_both_tables_and_writes_figures(tmp_path, capsys):
+    rc = cli.main(["paper", "--plant", "reference", "--quick", "--out", str(tmp_path)])
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "Table 2" in out and "Table 3" in out
+    assert "3.21e-04" in out and "1.87e-03" in out  # the paper's values sit beside ours
+    for label in ("kinematics", "dynamics", "proposed"):
+        assert label in out
+    pngs = sorted(p.name for p in tmp_path.glob("*.png"))
+    assert pngs == [
+        "reference_fig10_figure8_errors.png",
+        "reference_fig7_s_paths.png",
+        "reference_fig8_s_errors.png",
+        "reference_fig9_figure8_paths.png",
+    ]
+    summary = json.loads((tmp_path / "results.json").read_text())
+    assert len(summary["runs"]) == 6
