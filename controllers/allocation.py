@@ -39,25 +39,36 @@ class AllocationSettings:
     """Settings of the control allocation.
 
     Attributes:
-        friction_clip: Fbar_i = friction_clip f_k Nhat_i (SPEC 6: 0.9), dimensionless.
+        friction_clip: Fbar_i = friction_clip f_k Nhat_i, dimensionless. SPEC 6 says 0.9; on
+            MuJoCo's near-Coulomb contact the S path's turns need 0.83-0.95 f_k N per wheel for
+            yaw alone, and at 0.9 the proposed controller diverged there (docs/results.md has
+            the sweep), so the default is 0.95.
         tyre_friction: f_k the controller assumes; None: the robot's nominal value.
         slip_speed_constant_spm: k_s of the controller's S_f, s/m (paper: 90).
         weights: W_i (4,), dimensionless.
         compensate_lateral_friction: include M_y (True) or use the plain closed form (False).
-        use_measured_loads: take Nhat_i from obs.wheel_normal_load_n when finite and > 0;
-            otherwise (or when False) Nhat_i = m g / 4.
+        use_measured_loads: take Nhat_i from obs.wheel_normal_load_n (low-pass filtered)
+            when all four are finite and >= 0; otherwise (or when False) Nhat_i = m g / 4.
+        load_filter_s: time constant of the first-order filter on measured loads, s. A skid
+            turn makes every tyre slide, and a sliding MuJoCo contact bounces (mjcf/README.md),
+            so even period-mean loads jump by +-20 N; unfiltered, the load-aware split and the
+            friction bounds follow that noise and destabilise the loop.
+        load_floor: lowest filtered load used, as a fraction of m g / 4 (a lifted wheel keeps
+            a small force bound instead of none).
         yaw_tolerance_nm: stop the q solve when |g(q)| is below this, N m.
         max_iterations: most Newton/bisection steps of the q solve.
         slip_tolerance_mps: tolerance of each inverse-slip solve, m/s.
         slip_max_iterations: most Newton steps of each inverse-slip solve.
     """
 
-    friction_clip: float = 0.9
+    friction_clip: float = 0.95
     tyre_friction: float | None = None
     slip_speed_constant_spm: float = 90.0
     weights: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
     compensate_lateral_friction: bool = True
     use_measured_loads: bool = True
+    load_filter_s: float = 0.2
+    load_floor: float = 0.1
     yaw_tolerance_nm: float = 1e-2
     max_iterations: int = 12
     slip_tolerance_mps: float = 1e-5
@@ -71,6 +82,10 @@ class AllocationSettings:
             )
         if len(self.weights) != 4 or min(self.weights) <= 0:
             raise ConfigError("allocation.weights: need 4 values > 0")
+        if not self.load_filter_s >= 0:
+            raise ConfigError(f"allocation.load_filter_s: must be >= 0 s, got {self.load_filter_s}")
+        if not 0 < self.load_floor <= 1:
+            raise ConfigError(f"allocation.load_floor: must be in (0, 1], got {self.load_floor}")
 
 
 def closed_form_allocation(
@@ -113,8 +128,11 @@ class ControlAllocation:
         iterations: steps of the last q solve.
     """
 
-    def __init__(self, settings: AllocationSettings, robot: RobotParams) -> None:
+    def __init__(
+        self, settings: AllocationSettings, robot: RobotParams, control_period_s: float = 0.01
+    ) -> None:
         self.settings = settings
+        self._load_gain = control_period_s / (settings.load_filter_s + control_period_s)
         self.robot = robot
         self.mu = robot.tyre_friction if settings.tyre_friction is None else settings.tyre_friction
         self._half_b = robot.track_m / 2
@@ -135,17 +153,28 @@ class ControlAllocation:
         self.yaw_residual_nm = 0.0
         self.lateral_moment_nm = 0.0
         self.iterations = 0
+        self._load_estimate: list[float] | None = None
         self._q = 0.0
         self._dfy = [0.0] * 4
         self._dfdq = [0.0] * 4
 
     def loads(self, measured_n: object) -> list[float]:
-        """Returns Nhat_i (4,), N: measured loads if usable, else m g / 4."""
+        """Returns Nhat_i (4,), N: filtered measured loads if usable, else m g / 4.
+
+        Call once per control period: each call advances the load filter.
+        """
+        static = self._static_load
         if self.settings.use_measured_loads and measured_n is not None:
             vals = [float(v) for v in measured_n]  # type: ignore[union-attr]
-            if len(vals) == 4 and all(math.isfinite(v) and v > 0 for v in vals):
-                return vals
-        return [self._static_load] * 4
+            if len(vals) == 4 and all(math.isfinite(v) and v >= 0 for v in vals):
+                est = self._load_estimate
+                if est is None:
+                    est = self._load_estimate = [static] * 4
+                gain, floor = self._load_gain, self.settings.load_floor * static
+                for i in range(4):
+                    est[i] += gain * (vals[i] - est[i])
+                return [max(v, floor) for v in est]
+        return [static] * 4
 
     # --- the wheel forces for a given (v1, q): side split, clip and same-side transfer ----------
     def _wheel_forces(self, v1: float, q: float, alpha: list[float], bound: list[float]) -> None:
@@ -286,13 +315,19 @@ class ControlAllocation:
 
         v1 = u_x
         q = self._solve_q(v1, u_phi, q_max, alpha, bound, s_y, norm)
-        # yaw priority: clip v1 to what both sides can still carry at this q
         half_lo, half_hi = max(q - cap_l, -q - cap_r), min(q + cap_l, cap_r - q)
-        half = (
-            min(max(v1 / 2, half_lo), half_hi) if half_lo <= half_hi else 0.5 * (half_lo + half_hi)
-        )
-        self.force_clipped = abs(2 * half - v1) > 1e-9
+        self.force_clipped = not half_lo - 1e-9 <= v1 / 2 <= half_hi + 1e-9
         if self.force_clipped:
+            # Yaw priority: the q found with an infeasible v1 comes from saturated sides and
+            # means little, so take the q of the yaw moment alone, then give v1 whatever both
+            # sides can still carry at that q, and solve q again for that v1.
+            q = self._solve_q(0.0, u_phi, q_max, alpha, bound, s_y, norm)
+            half_lo, half_hi = max(q - cap_l, -q - cap_r), min(q + cap_l, cap_r - q)
+            half = (
+                min(max(v1 / 2, half_lo), half_hi)
+                if half_lo <= half_hi
+                else 0.5 * (half_lo + half_hi)
+            )
             v1 = 2 * half
             q = self._solve_q(v1, u_phi, q_max, alpha, bound, s_y, norm)
         self._q = q

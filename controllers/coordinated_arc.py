@@ -53,7 +53,7 @@ class CoordinatedArc(Controller):
         rb = context.robot
         g = self.gains
         self.chassis = ChassisArc(g.chassis, rb, context.lookahead_m, context.control_period_s)
-        self.allocation = ControlAllocation(g.allocation, rb)
+        self.allocation = ControlAllocation(g.allocation, rb, context.control_period_s)
         self.belt = BeltArc(g.belt, rb, context.control_period_s)
         self._inv_k = 1.0 / rb.drive_ratio
         self._motor_encoder = g.belt.encoder == "motor"

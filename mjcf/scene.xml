@@ -166,7 +166,6 @@
 
     <tendonpos tendon="fl_damper" name="fl_damper_length"/>
     <jointpos joint="fl_hinge" name="fl_hinge_pos"/>
-    <touch site="fl_load" name="fl_load"/>
     <jointpos joint="fr_wheel" name="fr_wheel_pos"/>
     <jointvel joint="fr_wheel" name="fr_wheel_vel"/>
 
@@ -176,7 +175,6 @@
 
     <tendonpos tendon="fr_damper" name="fr_damper_length"/>
     <jointpos joint="fr_hinge" name="fr_hinge_pos"/>
-    <touch site="fr_load" name="fr_load"/>
     <jointpos joint="rl_wheel" name="rl_wheel_pos"/>
     <jointvel joint="rl_wheel" name="rl_wheel_vel"/>
 
@@ -186,7 +184,6 @@
 
     <tendonpos tendon="rl_damper" name="rl_damper_length"/>
     <jointpos joint="rl_hinge" name="rl_hinge_pos"/>
-    <touch site="rl_load" name="rl_load"/>
     <jointpos joint="rr_wheel" name="rr_wheel_pos"/>
     <jointvel joint="rr_wheel" name="rr_wheel_vel"/>
 
@@ -196,6 +193,9 @@
 
     <tendonpos tendon="rr_damper" name="rr_damper_length"/>
     <jointpos joint="rr_hinge" name="rr_hinge_pos"/>
+    <touch site="fl_load" name="fl_load"/>
+    <touch site="fr_load" name="fr_load"/>
+    <touch site="rl_load" name="rl_load"/>
     <touch site="rr_load" name="rr_load"/>
   </sensor>
 </mujoco>

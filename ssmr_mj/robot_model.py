@@ -398,6 +398,13 @@ def _add_sensors(spec: mujoco.MjSpec) -> None:
             ("motor_vel", sensor.mjSENS_ACTUATORVEL, obj.mjOBJ_ACTUATOR, names.motor(w)),
             ("damper_length", sensor.mjSENS_TENDONPOS, obj.mjOBJ_TENDON, names.damper(w)),
             ("hinge_pos", sensor.mjSENS_JOINTPOS, obj.mjOBJ_JOINT, names.hinge(w)),
-            ("load", sensor.mjSENS_TOUCH, obj.mjOBJ_SITE, names.load_site(w)),
         ):
             spec.add_sensor(name=f"{w}_{suffix}", type=kind, objtype=objtype, objname=target)
+    # The four loads sit side by side in sensordata: the plant sums them every physics step.
+    for w in WHEELS:
+        spec.add_sensor(
+            name=f"{w}_load",
+            type=sensor.mjSENS_TOUCH,
+            objtype=obj.mjOBJ_SITE,
+            objname=names.load_site(w),
+        )

@@ -146,6 +146,9 @@ class Simulation:
         self._s_motor_vel = sensor_index("motor_vel")
         self._s_damper = sensor_index("damper_length")
         self._s_load = sensor_index("load")
+        if not np.array_equal(self._s_load, self._s_load[0] + np.arange(4)):
+            raise AssertionError("the four load sensors must be adjacent in sensordata")
+        self._load_slice = slice(int(self._s_load[0]), int(self._s_load[0]) + 4)
         self._s_gyro = sadr(names.IMU_GYRO)
         self._s_accel = sadr(names.IMU_ACCEL)
         self._s_quat = sadr(names.IMU_QUAT)
@@ -250,11 +253,12 @@ class Simulation:
         np.clip(motor_torque_nm, -self._torque_limit, self._torque_limit, out=d.ctrl)
         # Sliding soft contacts bounce at ~100 Hz (mjcf/README.md): a load sampled once per
         # period would alias it, so the loads are averaged over every physics step instead.
-        model, sensordata, loads = self.model, d.sensordata, self._s_load
+        model, step = self.model, mujoco.mj_step
+        loads = d.sensordata[self._load_slice]  # a view: refreshed by every mj_step
         total = np.zeros(4)
         for _ in range(self._n_sub):
-            mujoco.mj_step(model, d)
-            total += sensordata[loads]
+            step(model, d)
+            np.add(total, loads, out=total)
         self._mean_load = total / self._n_sub
         self._check()
         return self.observe()
@@ -329,3 +333,98 @@ class Simulation:
         mujoco.mj_forward(self.model, self.data)
         self._warning_counts[:] = self.data.warning.number
         self._mean_load = self.data.sensordata[self._s_load]
+
+    # --- scenario events (ssmr_mj.events) ----------------------------------------------------
+    # Small setters that ssmr_mj.events.EventPlant calls at an event's time. Each changes a
+    # model field MuJoCo reads on every step (body_mass/inertia/pos through mj_setConst,
+    # geom_friction at collision, tendon stiffness/damping/lengthspring in mj_passive,
+    # xfrc_applied in mj_forward), so the change acts from the next physics step on and a rerun
+    # is bit-identical. restore_event_defaults undoes all of them (EventPlant calls it at reset).
+    def _event_defaults(self) -> dict[str, np.ndarray]:
+        saved = getattr(self, "_event_saved", None)
+        if saved is None:
+            m = self.model
+            saved = {
+                "body_mass": m.body_mass.copy(),
+                "body_inertia": m.body_inertia.copy(),
+                "body_pos": m.body_pos.copy(),
+                "geom_friction": m.geom_friction.copy(),
+                "tendon_stiffness": m.tendon_stiffness.copy(),
+                "tendon_damping": m.tendon_damping.copy(),
+                "tendon_lengthspring": m.tendon_lengthspring.copy(),
+            }
+            self._event_saved = saved
+        return saved
+
+    def restore_event_defaults(self) -> None:
+        """Undoes every scenario-event change to the model and clears the applied force."""
+        saved = self._event_defaults()
+        m = self.model
+        mass_changed = not (
+            np.array_equal(m.body_mass, saved["body_mass"])
+            and np.array_equal(m.body_inertia, saved["body_inertia"])
+            and np.array_equal(m.body_pos, saved["body_pos"])
+        )
+        for name, value in saved.items():
+            getattr(m, name)[:] = value
+        if mass_changed:
+            mujoco.mj_setConst(m, mujoco.MjData(m))
+        self.data.xfrc_applied[:] = 0.0
+
+    def set_payload(
+        self, mass_kg: float, offset_m: tuple[float, float, float] | None = None
+    ) -> None:
+        """Sets the payload's mass, kg, and optionally its position in the chassis frame, m.
+
+        The payload's inertia follows the model builder's rule (a small sphere-like body).
+        """
+        self._event_defaults()
+        m = self.model
+        body = m.body(names.PAYLOAD).id
+        m.body_mass[body] = mass_kg
+        m.body_inertia[body] = 1e-6 if mass_kg == 0 else mass_kg * 1e-3
+        if offset_m is not None:
+            m.body_pos[body] = offset_m
+        # mj_setConst recomputes the subtree masses and the constraint weights from the new
+        # mass; it uses its MjData as scratch, so it gets a fresh one (self.data is untouched).
+        mujoco.mj_setConst(m, mujoco.MjData(m))
+
+    def set_ground_friction(self, friction_mu: float) -> None:
+        """Sets the sliding friction of the ground and the bumps (patches keep their own)."""
+        self._event_defaults()
+        m = self.model
+        for index in range(m.ngeom):
+            name = m.geom(index).name
+            if name == "ground" or name.startswith("bump_"):
+                m.geom_friction[index, 0] = friction_mu
+
+    def apply_push(self, force_x_n: float, force_y_n: float, torque_z_nm: float = 0.0) -> None:
+        """Applies a world-frame force, N, and yaw torque, N m, at the chassis CoM until changed."""
+        body = self.model.body(names.CHASSIS).id
+        self.data.xfrc_applied[body] = (force_x_n, force_y_n, 0.0, 0.0, 0.0, torque_z_nm)
+
+    def belt_tooth_skip(self, wheel: str, shift_m: float) -> None:
+        """Shifts the belt's rest length by ``shift_m``, m, in the direction that relaxes it.
+
+        A skipped tooth releases the stretch the belt held: the wheel then lags (or leads) the
+        gearbox by shift / R.
+        """
+        self._event_defaults()
+        m, d = self.model, self.data
+        tendon = m.tendon(names.belt(wheel)).id
+        rest = m.tendon_lengthspring[tendon]
+        stretch = float(d.ten_length[tendon] - rest[0])
+        m.tendon_lengthspring[tendon] = rest + (shift_m if stretch >= 0 else -shift_m)
+
+    def scale_belt(self, wheel: str, scale: float) -> None:
+        """Sets the belt's stiffness and damping to ``scale`` times their nominal values."""
+        saved = self._event_defaults()
+        tendon = self.model.tendon(names.belt(wheel)).id
+        self.model.tendon_stiffness[tendon] = scale * saved["tendon_stiffness"][tendon]
+        self.model.tendon_damping[tendon] = scale * saved["tendon_damping"][tendon]
+
+    def scale_damper(self, wheel: str, scale: float) -> None:
+        """Sets the suspension damper's damping to ``scale`` times its nominal value."""
+        saved = self._event_defaults()
+        tendon = self.model.tendon(names.damper(wheel)).id
+        self.model.tendon_damping[tendon] = scale * saved["tendon_damping"][tendon]

@@ -115,7 +115,7 @@ def test_without_compensation_it_is_the_closed_form():
 def test_yaw_priority_cuts_the_forward_force():
     al = ControlAllocation(AllocationSettings(compensate_lateral_friction=False), ROBOT)
     loads = [N0] * 4
-    fbar = 0.9 * MU * N0
+    fbar = AllocationSettings().friction_clip * MU * N0
     al.allocate(200.0, 8.0, 1.0, 0.0, 0.0, loads)  # far more than 4 Fbar forward
     f = np.array(al.force_n)
     assert al.force_clipped and not al.yaw_saturated
@@ -140,7 +140,7 @@ def test_load_aware_split_and_same_side_transfer():
     )
     loads = [10.0, 10.0, 80.0, 80.0]
     f = al.allocate(60.0, 0.0, 1.0, 0.0, 0.0, loads)
-    fbar_front = 0.9 * MU * 10.0
+    fbar_front = AllocationSettings().friction_clip * MU * 10.0
     assert f[0] == pytest.approx(fbar_front)  # the light wheel is clipped...
     assert f[0] + f[2] == pytest.approx(30.0)  # ...and its partner takes the excess
     assert al.wheel_saturated[0] and not al.wheel_saturated[2]
@@ -148,9 +148,22 @@ def test_load_aware_split_and_same_side_transfer():
 
 
 def test_measured_loads_are_used_when_valid():
+    unfiltered = ControlAllocation(AllocationSettings(load_filter_s=0.0), ROBOT)
+    assert unfiltered.loads(np.array([10.0, 20.0, 30.0, 40.0])) == [10.0, 20.0, 30.0, 40.0]
+    assert unfiltered.loads(np.array([0.0, 20.0, 30.0, 40.0]))[0] == pytest.approx(0.1 * N0)
     al = ControlAllocation(AllocationSettings(), ROBOT)
-    assert al.loads(np.array([1.0, 2.0, 3.0, 4.0])) == [1.0, 2.0, 3.0, 4.0]
     assert al.loads(np.array([1.0, math.nan, 3.0, 4.0])) == [N0] * 4
     assert al.loads(None) == [N0] * 4
     off = ControlAllocation(AllocationSettings(use_measured_loads=False), ROBOT)
     assert off.loads(np.array([1.0, 2.0, 3.0, 4.0])) == [N0] * 4
+
+
+def test_measured_loads_are_low_pass_filtered():
+    """A step in the measured load reaches 63% after one filter time constant."""
+    settings = AllocationSettings(load_filter_s=0.2)
+    al = ControlAllocation(settings, ROBOT, control_period_s=0.01)
+    step = np.full(4, 2 * N0)
+    for _ in range(20):  # 0.2 s
+        loads = al.loads(step)
+    assert loads[0] == pytest.approx(N0 * (2 - (1 - 0.01 / 0.21) ** 20), rel=1e-9)
+    assert 1.55 * N0 < loads[0] < 1.70 * N0

@@ -43,7 +43,9 @@ def test_converges_to_a_line_from_an_offset(name):
     err = np.linalg.norm(res.series["error_m"], axis=1)
     assert err[0] == pytest.approx(0.05, abs=1e-6)
     if name == "coordinated_arc":
-        assert err[-200:].max() < 1e-5
+        # The first second saturates the friction clip, so the linear bound starts late.
+        assert err[-200:].max() < 3e-5
+        assert err[-1] < 0.5 * err[-1000]
     elif name == "dynamic_arc":  # rings down slowly
         assert err[-500:].max() < 0.01
         assert err[-500:].max() < 0.5 * err[500:1000].max()
