@@ -19,7 +19,7 @@ def measure(terrain: str, seconds: float, timestep_s: float) -> tuple[float, flo
     """Returns (real-time factor, us per physics step) for ``seconds`` of simulation."""
     sim = Simulation(terrain=terrain, physics_timestep_s=timestep_s)
     sim.reset(InitialState(v_x_mps=1.0))
-    torque = np.full(4, 0.04)
+    torque = np.full(4, 0.015)  # about 0.9 m/s: 20 s stay inside the default arena
     periods = round(seconds / sim.control_period_s)
     start = time.perf_counter()
     for _ in range(periods):

@@ -9,9 +9,10 @@ MINE = ("ssmr_mj.commands.controllers", "ssmr_mj.commands.run", "ssmr_mj.command
 
 
 @pytest.fixture(autouse=True)
-def only_these_commands(monkeypatch):
+def only_these_commands(monkeypatch, tmp_path):
     # independent of the other sub-commands' modules
     monkeypatch.setattr(cli, "COMMANDS", MINE)
+    monkeypatch.chdir(tmp_path)  # `ssmr run` writes its log under ./logs
 
 
 def test_run_json_has_the_paper_columns(capsys):

@@ -12,5 +12,6 @@ COMMANDS = (
     "ssmr_mj.commands.mjcf",
     "ssmr_mj.commands.inspect",
     "ssmr_mj.commands.recover",
+    "ssmr_mj.commands.replay",
 )
 """Module names of the sub-commands, in the order ``ssmr --help`` lists them."""

@@ -6,6 +6,7 @@ import argparse
 import dataclasses
 import json
 import math
+import signal
 from typing import Any
 
 from ssmr_mj.errors import ConfigError
@@ -41,7 +42,25 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--control-period", type=float, default=0.01, help="s (default 0.01)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_log_arguments(p)
     p.set_defaults(func=run)
+
+
+def add_log_arguments(p: argparse.ArgumentParser) -> None:
+    """Adds --out, --no-log and --log-rate (shared with the batch commands)."""
+    p.add_argument(
+        "--out", default="logs", metavar="DIR", help="folder of the run's .mcap log (default logs)"
+    )
+    p.add_argument("--no-log", action="store_true", help="do not write a log")
+    p.add_argument(
+        "--log-rate",
+        type=int,
+        default=5,
+        metavar="K",
+        help="log the plotting channels (/tf, /pose, /wheels, /body, /controller, /tracking...) "
+        "every K-th control period; /command and /replay (exact) stay every period "
+        "(default 5: 20 Hz at 10 ms; 1 costs ~45%% of the run, 5 ~3%%)",
+    )
 
 
 def parse_json_object(text: str | None, what: str) -> dict[str, Any]:
@@ -111,17 +130,33 @@ def execute(args: argparse.Namespace) -> tuple[RunResult, dict[str, Any]]:
         control_period_s=args.control_period,
     )
     duration = args.duration if args.duration is not None else trajectory.default_duration_s
-    result = run_closed_loop(
-        plant,
-        controller,
-        trajectory,
-        duration_s=duration,
-        lookahead_m=args.lookahead,
-        start=args.start,
-        seed=args.seed,
-        controller_robot=nominal,
-        record_internals=False,
-    )
+    run_kwargs: dict[str, Any] = {
+        "duration_s": duration,
+        "lookahead_m": args.lookahead,
+        "start": args.start,
+        "seed": args.seed,
+        "controller_robot": nominal,
+        "record_internals": False,
+    }
+    log_path = None
+    if getattr(args, "no_log", True):
+        result = run_closed_loop(plant, controller, trajectory, **run_kwargs)
+    else:
+        from ssmr_mj.run_logging import default_log_path, log_run
+
+        if args.log_rate < 1:
+            raise ConfigError(f"--log-rate: must be >= 1, got {args.log_rate}")
+        log_path = default_log_path(args.controller, args.trajectory, args.out)
+        settings = {"cli": {k: v for k, v in vars(args).items() if k != "func"}}
+        result = log_run(
+            log_path,
+            plant,
+            controller,
+            trajectory,
+            plot_every=args.log_rate,
+            settings_extra=settings,
+            **run_kwargs,
+        )
     about = {
         "controller": args.controller,
         "trajectory": args.trajectory,
@@ -130,12 +165,26 @@ def execute(args: argparse.Namespace) -> tuple[RunResult, dict[str, Any]]:
         "preset": preset_of(controller),
         "lookahead_m": args.lookahead,
     }
+    if log_path is not None:
+        about["log"] = str(log_path)
     return result, about
 
 
+def _sigterm_as_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def run(args: argparse.Namespace) -> int:
-    """Runs and prints the metrics."""
-    result, about = execute(args)
+    """Runs and prints the metrics (SIGTERM ends the run like Ctrl-C: the log closes)."""
+    try:
+        previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
+    except ValueError:  # not the main thread: leave signals alone
+        previous = None
+    try:
+        result, about = execute(args)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     if args.json:
         out = {**about, **{k: finite_or_none(v) for k, v in result.metrics.items()}}
         print(json.dumps(out, sort_keys=False))
