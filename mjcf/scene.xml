@@ -16,8 +16,13 @@
     </default>
   </default>
 
+  <asset>
+    <texture type="2d" colorspace="auto" name="ground_grid" builtin="checker" rgb1="0.58 0.58 0.54" rgb2="0.48 0.48 0.45" width="256" height="256"/>
+    <material name="ground_grid" texture="ground_grid" texrepeat="0.5 0.5" texuniform="true"/>
+  </asset>
+
   <worldbody>
-    <geom name="ground" size="13 9 0.5" pos="10 5 0" type="plane" contype="0" priority="1" friction="0.6" solref="0.03" rgba="0.55 0.55 0.5 1"/>
+    <geom name="ground" size="13 9 0.5" pos="10 5 0" type="plane" contype="0" priority="1" friction="0.6" solref="0.03" rgba="1 1 1 1" material="ground_grid"/>
     <light name="sun" pos="0 0 6" dir="0.188144 0.282216 -0.940721" type="directional"/>
     <body name="chassis" pos="0 0 0.15">
       <inertial pos="-0.1125 0 0.04" mass="4" diaginertia="0.0487801 0.226294 0.261975"/>

@@ -757,6 +757,21 @@ def add_terrain(spec: mujoco.MjSpec, terrain: TerrainParams) -> None:
             size=[(x1 - x0) / 2, (y1 - y0) / 2, 0.5],  # collision is infinite; size is visual
         )
     ground.rgba = [0.55, 0.55, 0.5, 1.0]
+    if not terrain.is_heightfield:
+        # A 1 m checker makes motion visible in videos and viewers (a plain plane does not).
+        spec.add_texture(
+            name="ground_grid",
+            type=mujoco.mjtTexture.mjTEXTURE_2D,
+            builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+            width=256,
+            height=256,
+            rgb1=[0.58, 0.58, 0.54],
+            rgb2=[0.48, 0.48, 0.45],
+        )
+        grid = spec.add_material(name="ground_grid", texrepeat=[0.5, 0.5], texuniform=True)
+        grid.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "ground_grid"
+        ground.material = "ground_grid"
+        ground.rgba = [1.0, 1.0, 1.0, 1.0]
     _set_contact(ground, terrain, terrain.friction_mu)
 
     for index, bump in enumerate(terrain.bumps):

@@ -268,6 +268,7 @@ def _frames(log_path: str, fps: float, width: int, height: int, speed: float):  
             j = min(int(np.searchsorted(wheel_t, tf_t[i] + 1e-9, side="right")) - 1, len(motor) - 1)
             poser.pose(data, tf.messages[max(i, 0)], motor[max(j, 0)])
             mujoco.mj_kinematics(model, data)
+            mujoco.mj_comPos(model, data)  # the tracking camera follows subtree_com
             mujoco.mj_camlight(model, data)
             renderer.update_scene(data, camera)
             # Shadows triple the time of Mesa's software renderer (0.19 vs 0.05 s a frame).
