@@ -37,7 +37,18 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "--traj-param", action="append", default=[], metavar="KEY=JSON", help="trajectory field"
     )
     p.add_argument("--start", default="trajectory", choices=("trajectory", "rest"))
-    p.add_argument("--friction", type=float, default=None, help="true tyre friction f_k")
+    p.add_argument(
+        "--friction",
+        type=float,
+        default=None,
+        help="true tyre-ground friction f_k (MuJoCo: of the whole ground)",
+    )
+    p.add_argument(
+        "--assumed-friction",
+        type=float,
+        default=None,
+        help="f_k the controllers are told (default: the true one)",
+    )
     p.add_argument("--physics-timestep", type=float, default=None, help="s")
     p.add_argument("--control-period", type=float, default=0.01, help="s (default 0.01)")
     p.add_argument("--seed", type=int, default=0)
@@ -122,10 +133,20 @@ def execute(args: argparse.Namespace) -> tuple[RunResult, dict[str, Any]]:
     controller = create_controller(args.controller, gains)
     nominal = RobotParams()
     true_robot = nominal if args.friction is None else nominal.replace(tyre_friction=args.friction)
+    assumed = args.assumed_friction if args.assumed_friction is not None else args.friction
+    if assumed is not None:
+        nominal = nominal.replace(tyre_friction=assumed)
+    terrain = args.terrain
+    if args.friction is not None and args.plant == "mujoco":
+        # In MuJoCo the ground's friction is what a tyre feels (the ground has priority).
+        from ssmr_mj.terrain import make_terrain
+
+        base = make_terrain(terrain or "flat")
+        terrain = dataclasses.replace(base, friction_mu=args.friction)
     plant = make_plant(
         args.plant,
         robot=true_robot,
-        terrain=args.terrain,
+        terrain=terrain,
         physics_timestep_s=args.physics_timestep,
         control_period_s=args.control_period,
     )
