@@ -8,6 +8,8 @@ COMMANDS = (
     "ssmr_mj.commands.demo",
     "ssmr_mj.commands.controllers",
     "ssmr_mj.commands.run",
+    "ssmr_mj.commands.scenarios",
+    "ssmr_mj.commands.batch",
     "ssmr_mj.commands.paper",
     "ssmr_mj.commands.mjcf",
     "ssmr_mj.commands.inspect",

@@ -23,8 +23,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "run", help="run one controller on one trajectory", description=__doc__
     )
-    p.add_argument("--controller", required=True, help="registry name or module:Class")
-    p.add_argument("--trajectory", required=True, help=f"one of: {', '.join(TRAJECTORIES)}")
+    p.add_argument("--controller", default=None, help="registry name or module:Class")
+    p.add_argument("--trajectory", default=None, help=f"one of: {', '.join(TRAJECTORIES)}")
+    p.add_argument(
+        "--scenario", default=None, metavar="NAME|PATH", help="run a scenario (ssmr scenarios)"
+    )
+    p.add_argument(
+        "--set", action="append", default=[], metavar="KEY.PATH=VALUE", help="scenario override"
+    )
     p.add_argument(
         "--plant", default="mujoco", help=f"one of: {', '.join(PLANTS)} (default mujoco)"
     )
@@ -197,6 +203,14 @@ def _sigterm_as_interrupt(signum: int, frame: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Runs and prints the metrics (SIGTERM ends the run like Ctrl-C: the log closes)."""
+    if args.scenario is not None:
+        from ssmr_mj.scenario_run import run_from_cli_args
+
+        return run_from_cli_args(args)
+    if args.set:
+        raise ConfigError("--set: only with --scenario")
+    if args.controller is None or args.trajectory is None:
+        raise ConfigError("--controller and --trajectory are required without --scenario")
     try:
         previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     except ValueError:  # not the main thread: leave signals alone

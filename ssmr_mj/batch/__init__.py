@@ -1,0 +1,19 @@
+"""Headless batches: many scenario runs on a local process pool or a Ray cluster.
+
+| module        | what                                                            |
+|---------------|-----------------------------------------------------------------|
+| ``spec``      | the batch file: scenarios, controllers, [sweep], [monte_carlo]  |
+| ``expand``    | batch -> runs (resolved scenarios with content-hash ids)        |
+| ``executors`` | ``concurrent.futures.Executor`` backends: inline, process, ray  |
+| ``worker``    | the top-level function every backend runs                       |
+| ``engine``    | ``run_batch``: resume, progress, records, the outputs           |
+| ``outputs``   | manifest (JSON), results table (CSV, Markdown), summary plots   |
+
+See docs/batches.md.
+"""
+
+from ssmr_mj.batch.engine import BatchReport, run_batch
+from ssmr_mj.batch.expand import RunTask, expand_batch
+from ssmr_mj.batch.spec import BatchSpec, load_batch
+
+__all__ = ["BatchReport", "BatchSpec", "RunTask", "expand_batch", "load_batch", "run_batch"]

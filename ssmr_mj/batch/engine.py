@@ -1,0 +1,297 @@
+"""``run_batch``: runs a batch on a backend, resumes, shows progress, writes the outputs.
+
+Output folder::
+
+    <out>/manifest.json        what ran, where, how, with which status (written first and last)
+    <out>/results.csv          one row per run: labels, status, reason, every metric (bit-exact)
+    <out>/results.md           the same with the paper's metrics, for reading
+    <out>/plots/<metric>.png   error distributions per scenario and controller
+    <out>/runs/<run_id>.json   each run's record (and, once logging is wired, <run_id>.mcap)
+
+A run's record is written by this process as soon as its future completes, atomically; a
+failed or diverged run is recorded with its reason and the batch goes on. ``resume`` skips the
+runs ``ssmr_mj.scenario_run.is_run_complete`` accepts.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import sys
+import time
+from collections.abc import Callable
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import ssmr_mj
+from ssmr_mj.batch.executors import (
+    InlineExecutor,
+    default_workers,
+    make_executor,
+    process_context,
+    warm_up_process_pool,
+)
+from ssmr_mj.batch.expand import RunTask, expand_batch
+from ssmr_mj.batch.outputs import write_csv, write_manifest, write_markdown, write_plots
+from ssmr_mj.batch.spec import BatchSpec
+from ssmr_mj.batch.worker import run_task
+from ssmr_mj.errors import ConfigError
+from ssmr_mj.scenario_run import (
+    STATUS_FAILED,
+    is_run_complete,
+    log_path,
+    read_record,
+    record_path,
+    write_record,
+)
+
+
+@dataclass
+class BatchReport:
+    """What ``run_batch`` did.
+
+    Attributes:
+        out_dir: the output folder.
+        tasks: every run of the batch, in table order.
+        records: their records, in the same order.
+        ran: ids of the runs executed this time.
+        skipped: ids of the runs ``resume`` skipped.
+        counts: number of runs per status.
+        files: output name (manifest, csv, markdown, plots) -> path(s).
+        wall_s: wall-clock time, s.
+    """
+
+    out_dir: Path
+    tasks: list[RunTask]
+    records: list[dict[str, Any]]
+    ran: list[str] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)
+    counts: dict[str, int] = field(default_factory=dict)
+    files: dict[str, Any] = field(default_factory=dict)
+    wall_s: float = 0.0
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+def _failed(task: RunTask, reason: str) -> dict[str, Any]:
+    return {"run_id": task.run_id, "status": STATUS_FAILED, "reason": reason, "metrics": {}}
+
+
+def _progress(total: int, name: str, enabled: bool | None) -> Any:
+    from tqdm import tqdm
+
+    if enabled is None:
+        enabled = sys.stderr.isatty()
+    return tqdm(total=total, desc=name, unit="run", disable=not enabled, file=sys.stderr)
+
+
+def run_batch(
+    batch: BatchSpec,
+    *,
+    out_dir: str | Path,
+    backend: str = "process",
+    workers: int | None = None,
+    address: str | None = None,
+    resume: bool = False,
+    force: bool = False,
+    progress: bool | None = None,
+    on_record: Callable[[RunTask, dict[str, Any]], None] | None = None,
+) -> BatchReport:
+    """Runs every run of ``batch`` and writes the outputs to ``out_dir``.
+
+    Args:
+        batch: the parsed batch file.
+        out_dir: output folder (created).
+        backend: inline, process or ray (``ssmr_mj.batch.executors``).
+        workers: worker processes / local Ray CPUs; None: the CPUs of this machine.
+        address: Ray cluster address (ray only); None: a local cluster for this batch.
+        resume: skip runs whose record is complete.
+        force: rerun everything even if ``out_dir`` holds results.
+        progress: show a progress bar; None: only when stderr is a terminal.
+        on_record: called with each new record as it is written (tests, custom reporting).
+
+    Raises:
+        ConfigError: ``out_dir`` already holds results and neither ``resume`` nor ``force``;
+            a bad backend setting.
+    """
+    start = time.perf_counter()
+    out = Path(out_dir)
+    if backend == "process" and (workers or default_workers()) > 1:
+        warm_up_process_pool()
+    tasks = expand_batch(batch)
+    existing = sorted((out / "runs").glob("*.json")) if (out / "runs").is_dir() else []
+    if existing and not (resume or force):
+        raise ConfigError(
+            f"--out {out}: holds {len(existing)} run records of an earlier batch; "
+            "--resume continues it, --force reruns every run"
+        )
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    todo = [t for t in tasks if force or not (resume and is_run_complete(out, t.run_id))]
+    # Longest first (stable), so that a long run does not start last and hold up the end.
+    todo.sort(key=estimated_cost_s, reverse=True)
+    todo_ids = {t.run_id for t in todo}
+    report = BatchReport(out_dir=out, tasks=tasks, records=[])
+    report.skipped = [t.run_id for t in tasks if t.run_id not in todo_ids]
+    n_workers = workers or default_workers()
+    manifest: dict[str, Any] = {
+        "batch": batch.name,
+        "description": batch.description,
+        "file": str(batch.source),
+        "file_sha256": batch.text_sha256,
+        "ssmr_mj_version": ssmr_mj.__version__,
+        "backend": backend,
+        "workers": n_workers,
+        "address": address,
+        "resume": resume,
+        "started_utc": _now(),
+        "status": "running",
+        "runs": [_manifest_entry(out, t, None, t.run_id in todo_ids) for t in tasks],
+    }
+    write_manifest(out / "manifest.json", manifest)
+
+    counts: dict[str, int] = {}
+    bar = _progress(len(todo), batch.name, progress)
+    if report.skipped:
+        bar.write(f"resume: {len(report.skipped)} of {len(tasks)} runs already complete")
+
+    def finish(task: RunTask, record: dict[str, Any]) -> None:
+        record = {**record, "labels": task.labels, "batch": batch.name}
+        write_record(out, record)
+        report.ran.append(task.run_id)
+        status = record.get("status", STATUS_FAILED)
+        counts[status] = counts.get(status, 0) + 1
+        bar.set_postfix(counts, refresh=False)
+        bar.update(1)
+        if on_record is not None:
+            on_record(task, record)
+
+    try:
+        broken = _run_all(todo, backend, workers, address, finish)
+        for task in broken:  # a worker process died: run each alone, so only its own fails
+            finish(task, _run_isolated(task))
+    except BaseException:
+        bar.close()
+        manifest.update(status="interrupted", finished_utc=_now())
+        _fill_manifest(manifest, out, tasks)
+        write_manifest(out / "manifest.json", manifest)
+        raise
+    bar.close()
+
+    for task in tasks:
+        record = read_record(out, task.run_id) or _failed(task, "no record was written")
+        report.records.append(record)
+    report.counts = {}
+    for record in report.records:
+        status = record.get("status", STATUS_FAILED)
+        report.counts[status] = report.counts.get(status, 0) + 1
+    labels = [t.labels for t in tasks]
+    files = {
+        "manifest": out / "manifest.json",
+        "csv": out / "results.csv",
+        "markdown": out / "results.md",
+    }
+    write_csv(files["csv"], report.records, labels)
+    write_markdown(files["markdown"], report.records, labels, title=f"Batch {batch.name}")
+    files["plots"] = write_plots(out / "plots", report.records, labels)
+    report.files = files
+    report.wall_s = time.perf_counter() - start
+    manifest.update(
+        status="finished",
+        finished_utc=_now(),
+        wall_s=report.wall_s,
+        counts=report.counts,
+        ran_this_time=len(report.ran),
+        skipped=len(report.skipped),
+        outputs={
+            "csv": "results.csv",
+            "markdown": "results.md",
+            "plots": [str(p.relative_to(out)) for p in files["plots"]],
+        },
+    )
+    _fill_manifest(manifest, out, tasks)
+    write_manifest(files["manifest"], manifest)
+    return report
+
+
+PLANT_COST_PER_SIM_S = {"mujoco": 0.05, "reference": 0.12}
+"""Rough wall seconds per simulated second of each plant with a controller (one core here);
+only the order of the estimates matters (longest runs are submitted first)."""
+
+
+def estimated_cost_s(task: RunTask) -> float:
+    """Returns a rough wall-clock estimate of a run, s (for scheduling only)."""
+    scenario = task.scenario
+    return scenario.resolved_duration_s() * PLANT_COST_PER_SIM_S.get(scenario.plant, 0.1)
+
+
+def _manifest_entry(
+    out: Path, task: RunTask, record: dict[str, Any] | None, todo: bool
+) -> dict[str, Any]:
+    entry: dict[str, Any] = {
+        "run_id": task.run_id,
+        "labels": task.labels,
+        "record": str(record_path(out, task.run_id).relative_to(out)),
+        "log": str(log_path(out, task.run_id).relative_to(out)),
+        "status": None if record is None else record.get("status"),
+        "scheduled": todo,
+    }
+    if record is not None:
+        entry["reason"] = record.get("reason", "")
+        entry["wall_s"] = record.get("wall_s")
+    return entry
+
+
+def _fill_manifest(manifest: dict[str, Any], out: Path, tasks: list[RunTask]) -> None:
+    scheduled = {e["run_id"]: e["scheduled"] for e in manifest["runs"]}
+    manifest["runs"] = [
+        _manifest_entry(out, t, read_record(out, t.run_id), scheduled[t.run_id]) for t in tasks
+    ]
+
+
+def _run_all(
+    todo: list[RunTask],
+    backend: str,
+    workers: int | None,
+    address: str | None,
+    finish: Callable[[RunTask, dict[str, Any]], None],
+) -> list[RunTask]:
+    """Runs ``todo`` on the backend; returns the tasks lost to a dead worker process."""
+    broken: list[RunTask] = []
+    if not todo:
+        return broken
+
+    def collect(task: RunTask, future: concurrent.futures.Future) -> None:
+        try:
+            record = future.result()
+        except BrokenProcessPool:
+            broken.append(task)
+            return
+        except Exception as error:  # noqa: BLE001 - e.g. a Ray task error: record it
+            record = _failed(task, f"{type(error).__name__}: {error}".splitlines()[0])
+        finish(task, record)
+
+    with make_executor(backend, workers=workers, address=address) as executor:
+        if isinstance(executor, InlineExecutor):
+            # submit() runs the task: record each one before starting the next.
+            for task in todo:
+                collect(task, executor.submit(run_task, task.payload()))
+            return broken
+        futures = {executor.submit(run_task, t.payload()): t for t in todo}
+        for future in concurrent.futures.as_completed(futures):
+            collect(futures[future], future)
+    return broken
+
+
+def _run_isolated(task: RunTask) -> dict[str, Any]:
+    """Runs one task in a fresh single-worker pool; a crash there fails only this run."""
+    pool = concurrent.futures.ProcessPoolExecutor(max_workers=1, mp_context=process_context())
+    try:
+        return pool.submit(run_task, task.payload()).result()
+    except BrokenProcessPool:
+        return _failed(task, "the worker process died (a crash in native code?)")
+    finally:
+        pool.shutdown(wait=True)

@@ -1,0 +1,48 @@
+"""The function every backend runs: one run from plain data to its JSON record.
+
+It is a top-level function of an importable module taking and returning plain data, so it
+works under every start method (fork, forkserver, spawn) and on Ray workers.
+"""
+
+from __future__ import annotations
+
+import traceback
+from typing import Any
+
+from ssmr_mj.scenario_run import (
+    STATUS_FAILED,
+    outcome_record,
+    run_scenario,
+)
+
+
+def run_task(payload: dict[str, Any]) -> dict[str, Any]:
+    """Runs one batch run and returns its record (``ssmr_mj.scenario_run.outcome_record``).
+
+    Never raises for a bad run: a scenario that fails to build, a controller error or a
+    divergence comes back as a record with status failed or diverged and the reason.
+
+    Args:
+        payload: ``RunTask.payload()``: ``run_id`` and ``scenario`` (its TOML tables).
+    """
+    from ssmr_mj.scenario import scenario_from_dict
+
+    run_id = payload["run_id"]
+    try:
+        scenario = scenario_from_dict(payload["scenario"], source=f"run {run_id}")
+        if scenario.run_id() != run_id:
+            # The worker's code resolves the scenario differently from the driver's (another
+            # version on a remote node): its results would not belong to this id.
+            raise RuntimeError(f"run id mismatch on the worker ({scenario.run_id()})")
+        record = outcome_record(scenario, run_scenario(scenario))
+    except Exception as error:  # noqa: BLE001 - one bad run must never stop a batch
+        last = traceback.extract_tb(error.__traceback__)[-1:]
+        where = f" at {last[0].filename}:{last[0].lineno}" if last else ""
+        record = {
+            "run_id": run_id,
+            "status": STATUS_FAILED,
+            "reason": f"{type(error).__name__}: {error}{where}",
+            "metrics": {},
+            "events": [],
+        }
+    return record

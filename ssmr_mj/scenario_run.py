@@ -1,0 +1,355 @@
+"""Runs one scenario: resolves it into plant, controller, trajectory and start, and records it.
+
+``run_scenario`` builds everything from a ``Scenario``, wraps the plant in an ``EventPlant``
+(timed disturbances and faults) and the controller in a ``SensorFaultController`` (encoder
+faults), calls ``ssmr_mj.runner.run_closed_loop`` and returns a ``ScenarioOutcome``: the
+result (None if the run diverged or failed), the status, its reason and the event records.
+
+Logging plugs in through ``logger_factory(scenario, run_id) -> RunLog``: a context manager
+with ``on_step(t, obs, command, internals)`` and ``on_event(t_s, message)`` (see ``RunLog``).
+Until MCAP logging is wired in, a run's record is the JSON file ``record_path(...)`` beside
+where its log will go (``log_path``), and ``is_run_complete`` (what ``--resume`` trusts) checks
+that record; switching it to the ``.mcap`` file is a change to that one function.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from ssmr_mj.errors import PhysicsError, SsmrError
+from ssmr_mj.events import EventPlant, SensorFaultController
+from ssmr_mj.observation import Observation
+from ssmr_mj.plant import InitialState
+from ssmr_mj.runner import RunResult, StepCallback, run_closed_loop
+from ssmr_mj.scenario import Scenario
+
+STATUS_COMPLETED = "completed"
+"""The run reached its duration."""
+STATUS_DIVERGED = "diverged"
+"""The plant raised ``PhysicsError`` (non-finite state, MuJoCo instability warning)."""
+STATUS_FAILED = "failed"
+"""Anything else went wrong (bad input found late, a controller error, a dead worker)."""
+
+FINAL_STATUSES = (STATUS_COMPLETED, STATUS_DIVERGED)
+"""Statuses ``--resume`` does not rerun: the run is deterministic, so rerunning changes nothing."""
+
+EVENT_RNG_STREAM = 0xE7E4
+"""Second word of the encoder-noise generator's seed: [scenario seed, this]."""
+
+
+class RunLog(Protocol):
+    """What a logger factory returns: a context manager fed during the run.
+
+    Leaving the ``with`` block with an exception is how it learns the run diverged or failed
+    (``ssmr_mj.mcaplog.RunLogger`` works that way).
+    """
+
+    def __enter__(self) -> RunLog:
+        """Opens the log."""
+        ...
+
+    def __exit__(self, *exc: object) -> bool | None:
+        """Closes the log with the run's status."""
+        ...
+
+    def on_step(
+        self, t: float, obs: Observation, command: np.ndarray, internals: dict[str, Any]
+    ) -> None:
+        """Called once per control period (see ``ssmr_mj.runner``)."""
+        ...
+
+    def on_event(self, t_s: float, message: str) -> None:
+        """Called when a scenario event starts or ends, at simulation time ``t_s``, s."""
+        ...
+
+
+LoggerFactory = Callable[[Scenario, str], RunLog]
+"""logger_factory(scenario, run_id) -> RunLog."""
+
+
+@dataclass
+class ScenarioOutcome:
+    """What one scenario run produced.
+
+    Attributes:
+        run_id: the scenario's content hash.
+        status: completed, diverged or failed.
+        reason: why it diverged or failed ("" when completed).
+        result: the closed-loop result (None unless completed).
+        events: (t_s, message) of every event start and end.
+        wall_s: wall-clock time of the run, s.
+    """
+
+    run_id: str
+    status: str
+    reason: str = ""
+    result: RunResult | None = None
+    events: list[tuple[float, str]] = field(default_factory=list)
+    wall_s: float = 0.0
+
+
+def build_plant(scenario: Scenario, on_event: Callable[[float, str], None] | None = None) -> Any:
+    """Returns the scenario's plant wrapped in an ``EventPlant``.
+
+    Raises:
+        ConfigError: a setting the plant rejects.
+    """
+    from ssmr_mj.plant_factory import make_plant
+
+    robot = scenario.true_robot()
+    common = {
+        "robot": robot,
+        "physics_timestep_s": scenario.resolved_physics_timestep_s(),
+        "control_period_s": scenario.control_period_s,
+    }
+    if scenario.plant == "mujoco":
+        plant = make_plant("mujoco", terrain=scenario.terrain_params(), **common)
+    else:
+        plant = make_plant("reference", terrain=None, **common)
+    rng = np.random.default_rng([scenario.seed, EVENT_RNG_STREAM])
+    return EventPlant(plant, scenario.events, rng=rng, plant_name=scenario.plant, on_event=on_event)
+
+
+def initial_state(scenario: Scenario) -> str | InitialState:
+    """Returns the runner's ``start``: "trajectory", "rest" or an ``InitialState``."""
+    start = scenario.start
+    if start.kind != "pose":
+        return start.kind
+    return InitialState(
+        x_m=start.x_m,
+        y_m=start.y_m,
+        yaw_rad=start.yaw_rad,
+        v_x_mps=start.v_x_mps,
+        v_y_mps=start.v_y_mps,
+        omega_radps=start.omega_radps,
+    )
+
+
+def run_scenario(
+    scenario: Scenario,
+    *,
+    on_step: StepCallback | None = None,
+    logger_factory: LoggerFactory | None = None,
+    record_internals: bool = False,
+) -> ScenarioOutcome:
+    """Runs a scenario to its end (or its divergence) and never raises for a bad run.
+
+    Args:
+        scenario: the validated scenario.
+        on_step: optional callback of ``run_closed_loop`` (after the logger's, if any).
+        logger_factory: optional, builds the run's log (see ``RunLog``).
+        record_internals: keep the controller internals in ``result.series``.
+
+    Returns:
+        The outcome; its status is completed, diverged (``PhysicsError``) or failed (any other
+        project or Python error, with ``Type: message`` as the reason).
+    """
+    run_id = scenario.run_id()
+    start_wall = time.perf_counter()
+    outcome = ScenarioOutcome(run_id=run_id, status=STATUS_FAILED)
+    plant: EventPlant | None = None
+    try:
+        log_cm = (
+            logger_factory(scenario, run_id)
+            if logger_factory is not None
+            else contextlib.nullcontext(None)
+        )
+        with log_cm as log:
+            plant = build_plant(scenario, log.on_event if log is not None else None)
+            controller = SensorFaultController(scenario.controller.build(), plant)
+            outcome.result = run_closed_loop(
+                plant,
+                controller,
+                scenario.trajectory.build(),
+                duration_s=scenario.resolved_duration_s(),
+                lookahead_m=scenario.lookahead_m,
+                start=initial_state(scenario),
+                seed=scenario.seed,
+                controller_robot=scenario.controller_robot(),
+                on_step=_chain(log.on_step if log is not None else None, on_step),
+                record_internals=record_internals,
+            )
+        outcome.status = STATUS_COMPLETED
+    except PhysicsError as error:
+        outcome.status, outcome.reason = STATUS_DIVERGED, str(error)
+    except (SsmrError, ArithmeticError, ValueError, TypeError, LookupError, RuntimeError) as error:
+        outcome.status, outcome.reason = STATUS_FAILED, f"{type(error).__name__}: {error}"
+    if plant is not None:
+        outcome.events = list(plant.records)
+    outcome.wall_s = time.perf_counter() - start_wall
+    return outcome
+
+
+def _chain(*callbacks: StepCallback | None) -> StepCallback | None:
+    present = [c for c in callbacks if c is not None]
+    if not present:
+        return None
+    if len(present) == 1:
+        return present[0]
+
+    def both(t: float, obs: Observation, command: np.ndarray, internals: dict[str, Any]) -> None:
+        for callback in present:
+            callback(t, obs, command, internals)
+
+    return both
+
+
+# --------------------------------------------------------------------------------------------
+# records
+# --------------------------------------------------------------------------------------------
+def finite_or_none(value: float) -> float | None:
+    """Returns ``value`` as a float, or None if it is not finite (JSON has no NaN)."""
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def outcome_record(scenario: Scenario, outcome: ScenarioOutcome) -> dict[str, Any]:
+    """Returns the JSON record of a run: identity, status, metrics, events, the scenario."""
+    metrics = {}
+    final_time = None
+    if outcome.result is not None:
+        metrics = {k: finite_or_none(v) for k, v in outcome.result.metrics.items()}
+        final_time = float(outcome.result.info.get("final_time_s", math.nan))
+    return {
+        "run_id": outcome.run_id,
+        "scenario": scenario.name,
+        "controller": scenario.controller.name,
+        "plant": scenario.plant,
+        "seed": scenario.seed,
+        "status": outcome.status,
+        "reason": outcome.reason,
+        "final_time_s": final_time,
+        "metrics": metrics,
+        "events": [[t, message] for t, message in outcome.events],
+        "wall_s": outcome.wall_s,
+        "scenario_toml": scenario.to_toml(),
+    }
+
+
+def record_path(out_dir: str | os.PathLike[str], run_id: str) -> Path:
+    """Returns where a run's JSON record goes: ``<out>/runs/<run_id>.json``."""
+    return Path(out_dir) / "runs" / f"{run_id}.json"
+
+
+def log_path(out_dir: str | os.PathLike[str], run_id: str) -> Path:
+    """Returns where a run's MCAP log goes: ``<out>/runs/<run_id>.mcap``."""
+    return Path(out_dir) / "runs" / f"{run_id}.mcap"
+
+
+def read_record(out_dir: str | os.PathLike[str], run_id: str) -> dict[str, Any] | None:
+    """Returns a run's record, or None if it is missing or unreadable (a torn write)."""
+    try:
+        return json.loads(record_path(out_dir, run_id).read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError):
+        return None
+
+
+def is_run_complete(out_dir: str | os.PathLike[str], run_id: str) -> bool:
+    """Returns whether ``--resume`` may skip a run: its record exists with a final status.
+
+    This is the one place to switch to "its .mcap log exists and is closed" once every run
+    writes one (``ssmr_mj.mcaplog``).
+    """
+    record = read_record(out_dir, run_id)
+    return record is not None and record.get("status") in FINAL_STATUSES
+
+
+def write_text_atomic(path: str | os.PathLike[str], text: str) -> None:
+    """Writes ``text`` to ``path`` via ``<path>.part`` and a rename: never a half-written file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    part = path.with_name(path.name + ".part")
+    with open(part, "w", encoding="utf-8") as handle:
+        handle.write(text)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(part, path)
+
+
+def write_record(out_dir: str | os.PathLike[str], record: dict[str, Any]) -> Path:
+    """Writes a run record atomically to ``record_path``; returns the path."""
+    path = record_path(out_dir, record["run_id"])
+    write_text_atomic(path, json.dumps(record, indent=1, allow_nan=False) + "\n")
+    return path
+
+
+# --------------------------------------------------------------------------------------------
+# `ssmr run --scenario`
+# --------------------------------------------------------------------------------------------
+def run_scenario_command(name_or_path: str, sets: list[str], *, as_json: bool = False) -> int:
+    """Runs one scenario for ``ssmr run --scenario NAME|PATH [--set key.path=value ...]``.
+
+    Prints the metrics (a table, or one JSON object with ``as_json``) and the events.
+
+    Returns:
+        0 if the run completed, 1 if it diverged or failed (the reason goes to stderr).
+
+    Raises:
+        ConfigError: a bad scenario or ``--set`` (one line naming the file and key path).
+    """
+    import sys
+
+    from ssmr_mj.metrics import METRIC_UNITS
+    from ssmr_mj.scenario import load_scenario
+
+    scenario = load_scenario(name_or_path, sets)
+    outcome = run_scenario(scenario)
+    record = outcome_record(scenario, outcome)
+    if as_json:
+        out = {k: v for k, v in record.items() if k not in ("metrics", "scenario_toml")}
+        out.update(record["metrics"])
+        print(json.dumps(out))
+    else:
+        print(
+            f"scenario={scenario.name}, run_id={outcome.run_id}, controller="
+            f"{scenario.controller.name}, plant={scenario.plant}, status={outcome.status}"
+        )
+        for t_s, message in outcome.events:
+            print(f"  t={t_s:8.3f} s  {message}")
+        for key, value in record["metrics"].items():
+            shown = "n/a" if value is None else f"{value:12.4e}"
+            print(f"  {key:<28} {shown:>12}  {METRIC_UNITS.get(key, '')}")
+    if outcome.status != STATUS_COMPLETED:
+        print(f"ssmr run: {outcome.status}: {outcome.reason}", file=sys.stderr)
+        return 1
+    return 0
+
+
+SCENARIO_EXCLUSIVE_FLAGS = {
+    "controller": "controller.name",
+    "trajectory": "trajectory.kind",
+    "terrain": "terrain.preset",
+    "duration": "duration_s",
+    "friction": "robot.tyre_friction",
+    "assumed_friction": "controller.assumed_friction",
+    "physics_timestep": "physics_timestep_s",
+    "preset": "controller.gains.chassis.preset",
+    "gains": "controller.gains.<field>",
+}
+"""``ssmr run`` flags (with no default) that a scenario sets itself -> the --set key to use."""
+
+
+def run_from_cli_args(args: Any) -> int:
+    """``ssmr run --scenario NAME|PATH [--set key.path=value ...] [--json]``.
+
+    Raises:
+        ConfigError: a flag that the scenario sets itself was given too (the message names
+            the ``--set`` key to use instead), or a bad scenario.
+    """
+    from ssmr_mj.errors import ConfigError
+
+    for flag, key in SCENARIO_EXCLUSIVE_FLAGS.items():
+        if getattr(args, flag, None) not in (None, [], ""):
+            option = "--" + flag.replace("_", "-")
+            raise ConfigError(f"{option}: not with --scenario; use --set {key}=...")
+    return run_scenario_command(args.scenario, list(args.set or []), as_json=args.json)

@@ -1,0 +1,350 @@
+"""Strict TOML tables: plain values checked against dataclass fields, and a TOML writer.
+
+Scenario and batch files are parsed with ``tomllib`` into plain dicts; ``build_dataclass``
+turns a table into a frozen dataclass, checking every key against the dataclass's fields, every
+value against the field's type hint and against the field's ``metadata`` bounds:
+
+| metadata key | meaning                                   |
+|--------------|-------------------------------------------|
+| ``ge``/``gt`` | lower bound (inclusive / exclusive)      |
+| ``le``/``lt`` | upper bound (inclusive / exclusive)      |
+| ``choices``   | tuple of allowed values                  |
+
+Every failure is one ``ConfigError`` line: ``<where>: <what is allowed>, got <value>``, where
+``where`` is the key path (``events[2].t_s``). ``dumps`` writes nested dicts back as TOML that
+``tomllib`` reads to the same dicts (floats via ``repr``, so bit-exact).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import re
+import types
+import typing
+from collections.abc import Mapping
+from typing import Any
+
+from ssmr_mj.errors import ConfigError
+
+_REPR_LIMIT = 60
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+
+
+def short_repr(value: object) -> str:
+    """Returns ``repr(value)`` cut to a readable length for one-line errors."""
+    text = repr(value)
+    return text if len(text) <= _REPR_LIMIT else text[: _REPR_LIMIT - 3] + "..."
+
+
+def key_text(key: object) -> str:
+    """Returns a key for a key path in a message: bare if it can be, else quoted and escaped."""
+    text = str(key)
+    return text if _BARE_KEY.fullmatch(text) else json.dumps(text)
+
+
+def one_line(message: str) -> str:
+    """Returns ``message`` with any line breaks folded into spaces."""
+    return " ".join(message.split("\n")).replace("\r", " ")
+
+
+def describe(hint: Any) -> str:
+    """Returns a short human description of a type hint ("a number", "a list of 2 numbers")."""
+    origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if hint is Any:
+        return "any value"
+    if origin in (typing.Union, types.UnionType):
+        arms = [describe(a) for a in args if a is not type(None)]
+        return " or ".join(arms)
+    if hint is float:
+        return "a finite number"
+    if hint is int:
+        return "an integer"
+    if hint is bool:
+        return "true or false"
+    if hint is str:
+        return "a string"
+    if origin is tuple:
+        if len(args) == 2 and args[1] is Ellipsis:
+            return f"a list of {_plural(args[0])}"
+        if args and all(a is args[0] for a in args):
+            return f"a list of {len(args)} {_plural(args[0])}"
+        return f"a list of {len(args)} values"
+    if origin is dict or hint is dict:
+        return "a table"
+    if isinstance(hint, type) and dataclasses.is_dataclass(hint):
+        return "a table"
+    return str(hint)
+
+
+def _plural(hint: Any) -> str:
+    if hint is float:
+        return "numbers"
+    if hint is int:
+        return "integers"
+    if hint is str:
+        return "strings"
+    return describe(hint).removeprefix("a ").removeprefix("an ") + "s"
+
+
+def _fail(where: str, hint: Any, value: object) -> ConfigError:
+    return ConfigError(f"{where}: must be {describe(hint)}, got {short_repr(value)}")
+
+
+def check_value(value: Any, hint: Any, where: str) -> Any:
+    """Returns ``value`` converted to ``hint`` (ints to floats, lists to tuples), or raises.
+
+    Args:
+        value: a plain value as ``tomllib`` gives it.
+        hint: the field's resolved type hint.
+        where: key path for the error message.
+
+    Raises:
+        ConfigError: one line naming ``where``, what is allowed and what was given.
+    """
+    origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if hint is Any:
+        return value
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        for arm in args:
+            if arm is type(None):
+                continue
+            try:
+                return check_value(value, arm, where)
+            except ConfigError:
+                continue
+        raise _fail(where, hint, value)
+    if hint is bool:
+        if isinstance(value, bool):
+            return value
+        raise _fail(where, hint, value)
+    if hint is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+        raise _fail(where, hint, value)
+    if hint is float:
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            try:
+                number = float(value)
+            except OverflowError:
+                raise _fail(where, hint, value) from None
+            if math.isfinite(number):
+                return number
+        raise _fail(where, hint, value)
+    if hint is str:
+        if isinstance(value, str):
+            return value
+        raise _fail(where, hint, value)
+    if origin is tuple:
+        if not isinstance(value, list | tuple):
+            raise _fail(where, hint, value)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(check_value(v, args[0], f"{where}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise _fail(where, hint, value)
+        return tuple(
+            check_value(v, a, f"{where}[{i}]")
+            for i, (v, a) in enumerate(zip(value, args, strict=True))
+        )
+    if origin is dict or hint is dict:
+        if not isinstance(value, Mapping):
+            raise _fail(where, hint, value)
+        return dict(value)
+    if isinstance(hint, type) and dataclasses.is_dataclass(hint):
+        return build_dataclass(hint, value, where)
+    raise ConfigError(f"{where}: unsupported field type {hint!r}")  # a bug, not bad input
+
+
+def _bounds_text(meta: Mapping[str, Any]) -> str:
+    low = ("[", meta["ge"]) if "ge" in meta else ("(", meta["gt"]) if "gt" in meta else None
+    high = ("]", meta["le"]) if "le" in meta else (")", meta["lt"]) if "lt" in meta else None
+    if low and high:
+        return f"in {low[0]}{low[1]:g}, {high[1]:g}{high[0]}"
+    if low:
+        return f"{'>=' if low[0] == '[' else '>'} {low[1]:g}"
+    if high:
+        return f"{'<=' if high[0] == ']' else '<'} {high[1]:g}"
+    return ""
+
+
+def check_bounds(value: Any, meta: Mapping[str, Any], where: str) -> None:
+    """Checks ``value`` (a number, a string or a tuple of them) against field metadata.
+
+    Raises:
+        ConfigError: naming ``where`` and what is allowed.
+    """
+    if value is None:
+        return
+    if isinstance(value, tuple):
+        for i, item in enumerate(value):
+            check_bounds(item, meta, f"{where}[{i}]")
+        return
+    choices = meta.get("choices")
+    if choices is not None and value not in choices:
+        allowed = ", ".join(str(c) for c in choices)
+        raise ConfigError(f"{where}: must be one of {allowed}, got {short_repr(value)}")
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        ok = (
+            ("ge" not in meta or value >= meta["ge"])
+            and ("gt" not in meta or value > meta["gt"])
+            and ("le" not in meta or value <= meta["le"])
+            and ("lt" not in meta or value < meta["lt"])
+        )
+        if not ok:
+            raise ConfigError(f"{where}: must be {_bounds_text(meta)}, got {value:g}")
+
+
+def field_hints(cls: type) -> dict[str, Any]:
+    """Returns the resolved type hints of a dataclass's init fields."""
+    hints = typing.get_type_hints(cls)
+    return {f.name: hints[f.name] for f in dataclasses.fields(cls) if f.init}
+
+
+def build_dataclass(cls: type, data: Any, where: str, *, skip: tuple[str, ...] = ()) -> Any:
+    """Builds the frozen dataclass ``cls`` from a plain table, checking every key and value.
+
+    Args:
+        cls: a dataclass whose fields may carry bounds in ``metadata`` (module docstring).
+        data: the table (a mapping).
+        where: key path of the table ("" for the top level).
+        skip: keys of ``data`` the caller handles itself (not passed to ``cls``).
+
+    Raises:
+        ConfigError: an unknown key (the message lists the allowed ones), a wrong type, an
+            out-of-range value, or what the dataclass's ``__post_init__`` rejects.
+    """
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{where or 'file'}: must be a table, got {short_repr(data)}")
+    prefix = f"{where}." if where else ""
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    hints = field_hints(cls)
+    unknown = sorted(key_text(k) for k in set(data) - set(fields) - set(skip))
+    if unknown:
+        allowed = ", ".join(n for n in fields if n not in skip)
+        raise ConfigError(
+            f"{prefix}{unknown[0]}: unknown key; allowed in {where or 'the top level'}: {allowed}"
+        )
+    kwargs: dict[str, Any] = {}
+    for name, value in data.items():
+        if name in skip:
+            continue
+        converted = check_value(value, hints[name], f"{prefix}{name}")
+        check_bounds(converted, fields[name].metadata, f"{prefix}{name}")
+        kwargs[name] = converted
+    try:
+        return cls(**kwargs)
+    except ConfigError as error:
+        message = str(error)
+        if where and not message.startswith(where):
+            raise ConfigError(f"{prefix}{message}") from None
+        raise
+
+
+def to_plain(value: Any) -> Any:
+    """Returns dataclasses as dicts and tuples as lists, dropping None (TOML has no null)."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        out = {}
+        for f in dataclasses.fields(value):
+            item = getattr(value, f.name)
+            if f.init and item is not None:
+                out[f.name] = to_plain(item)
+        return out
+    if isinstance(value, Mapping):
+        return {str(k): to_plain(v) for k, v in value.items() if v is not None}
+    if isinstance(value, tuple | list):
+        return [to_plain(v) for v in value]
+    return value
+
+
+# --------------------------------------------------------------------------------------------
+# writer
+# --------------------------------------------------------------------------------------------
+def _key(key: str) -> str:
+    return key if _BARE_KEY.fullmatch(key) else _string(key)
+
+
+def _string(text: str) -> str:
+    out = ['"']
+    for ch in text:
+        code = ord(ch)
+        if ch == '"':
+            out.append('\\"')
+        elif ch == "\\":
+            out.append("\\\\")
+        elif ch == "\n":
+            out.append("\\n")
+        elif ch == "\t":
+            out.append("\\t")
+        elif code < 0x20 or code == 0x7F:
+            out.append(f"\\u{code:04x}")
+        else:
+            out.append(ch)
+    out.append('"')
+    return "".join(out)
+
+
+def _value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "nan"
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return repr(value)
+    if isinstance(value, str):
+        return _string(value)
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_value(v) for v in value) + "]"
+    if isinstance(value, Mapping):
+        return "{" + ", ".join(f"{_key(str(k))} = {_value(v)}" for k, v in value.items()) + "}"
+    raise ConfigError(f"cannot write {type(value).__name__} {short_repr(value)} as TOML")
+
+
+def _is_table_array(value: Any) -> bool:
+    return isinstance(value, list) and bool(value) and all(isinstance(v, Mapping) for v in value)
+
+
+def _emit(lines: list[str], path: list[str], table: Mapping[str, Any], array: bool) -> None:
+    scalars = [
+        (k, v)
+        for k, v in table.items()
+        if not isinstance(v, Mapping) and not _is_table_array(v) and v is not None
+    ]
+    tables = [(k, v) for k, v in table.items() if isinstance(v, Mapping)]
+    arrays = [(k, v) for k, v in table.items() if _is_table_array(v)]
+    header = ".".join(_key(p) for p in path)
+    if array:
+        lines.append(f"[[{header}]]")
+    elif path and (scalars or not (tables or arrays)):
+        lines.append(f"[{header}]")
+    for key, value in scalars:
+        lines.append(f"{_key(key)} = {_value(value)}")
+    for key, value in tables:
+        if lines and lines[-1] != "":
+            lines.append("")
+        _emit(lines, [*path, key], value, False)
+    for key, items in arrays:
+        for item in items:
+            if lines and lines[-1] != "":
+                lines.append("")
+            _emit(lines, [*path, key], item, True)
+
+
+def dumps(data: Mapping[str, Any]) -> str:
+    """Returns ``data`` (nested dicts of TOML values) as TOML text.
+
+    Tables become ``[a.b]`` sections, non-empty lists of tables ``[[a.b]]`` arrays, other
+    lists inline arrays; floats are written with ``repr`` so ``tomllib`` reads them back
+    bit-exact. None values are left out.
+    """
+    lines: list[str] = []
+    _emit(lines, [], to_plain(data), False)
+    return "\n".join(lines).strip() + "\n"
