@@ -5,7 +5,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: demo test lint format bench mjcf clean
+.PHONY: demo drive test lint format bench mjcf clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -13,7 +13,13 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[test,ray]'
 	touch $(STAMP)
 
+# The main job: the paper's comparison as a headless batch (re-running resumes it).
 demo: $(STAMP)
+	MUJOCO_GL=egl $(VENV)/bin/ssmr batch paper --out out/batch-paper --resume
+	@echo "table: out/batch-paper/results.md   plots: out/batch-paper/plots/"
+
+# Open-loop drive over ISO 8608 class C ground, with a summary of loads and travel.
+drive: $(STAMP)
 	MUJOCO_GL=egl $(VENV)/bin/ssmr demo
 
 test: $(STAMP)

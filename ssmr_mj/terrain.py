@@ -42,6 +42,9 @@ KINDS = ("flat", "iso", "steps", "ramp")
 BUMP_SHAPES = ("box", "cylinder")
 """Allowed values of ``Bump.shape``."""
 
+MIN_CELL_M = 0.005
+"""Finest heightfield cell, m: below it even a small arena needs more grid nodes than allowed."""
+
 BUMP_SINK_M = 0.01
 """How far a bump geom reaches below the plane, m (hides its bottom edge; no physical meaning)."""
 
@@ -321,6 +324,8 @@ class TerrainParams:
                 )
             set_(name, (low, high))
         cell = _check_number(f"{w}.cell_m", self.cell_m, low=0)
+        if cell < MIN_CELL_M:
+            raise ConfigError(f"{w}.cell_m: must be >= {MIN_CELL_M} m, got {cell:g}")
         set_("cell_m", cell)
         for name in ("x_range_m", "y_range_m"):
             low, high = getattr(self, name)
