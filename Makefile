@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 # The main job: the paper's comparison as a headless batch (re-running resumes it).
 demo: $(STAMP)
 	MUJOCO_GL=egl $(VENV)/bin/ssmr batch paper --out out/batch-paper --resume
-	@echo "table: out/batch-paper/results.md   plots: out/batch-paper/plots/"
+	@cat out/batch-paper/results.md
 
 # Open-loop drive over ISO 8608 class C ground, with a summary of loads and travel.
 drive: $(STAMP)

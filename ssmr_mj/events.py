@@ -273,6 +273,8 @@ class EventPlant:
         records: (t_s, message) for every event start and end, in order.
         robot: the wrapped plant's robot parameters.
         control_period_s: the wrapped plant's control period, s.
+        on_event: called with (t_s, message) at every record (may be set after construction,
+            e.g. once the run's log is open); None: nobody is told.
     """
 
     def __init__(
@@ -301,7 +303,7 @@ class EventPlant:
         self.records: list[tuple[float, str]] = []
         self._plant_name = plant_name
         self._rng = rng
-        self._on_event = on_event
+        self.on_event: EventCallback | None = on_event
         self._started: list[bool] = []
         self._ended: list[bool] = []
         self._last_view: Observation | None = None
@@ -394,8 +396,8 @@ class EventPlant:
     # --- internals -------------------------------------------------------------------------
     def _record(self, t: float, message: str) -> None:
         self.records.append((t, message))
-        if self._on_event is not None:
-            self._on_event(t, message)
+        if self.on_event is not None:
+            self.on_event(t, message)
 
     def _advance(self, t: float) -> None:
         """Starts and ends the events due at time ``t``."""

@@ -345,10 +345,27 @@ class _PlanarFrames:
         return self.encoder.encode(t_ns)
 
 
+def base_plant(plant: Any) -> Any:
+    """Returns the plant under any ``ssmr_mj.events.EventPlant`` wrappers (their ``.plant``).
+
+    The model, state, terrain and settings a log records are the wrapped plant's; stepping
+    and the time still go through the wrapper.
+    """
+    from ssmr_mj.events import EventPlant
+
+    while isinstance(plant, EventPlant):
+        plant = plant.plant
+    return plant
+
+
 def plant_kind(plant: Any) -> str:
-    """Returns ``mujoco`` for ``ssmr_mj.sim.Simulation``, ``reference`` for the reference plant."""
+    """Returns ``mujoco`` for ``ssmr_mj.sim.Simulation``, ``reference`` for the reference plant.
+
+    An ``EventPlant`` is the kind of the plant it wraps.
+    """
     from ssmr_mj.reference_plant import ReferencePlant
 
+    plant = base_plant(plant)
     if isinstance(plant, ReferencePlant):
         return "reference"
     if hasattr(plant, "model") and hasattr(plant, "data") and hasattr(plant, "get_state"):
@@ -407,11 +424,12 @@ def run_settings(
     ``start``, ``seed``, ``log`` (rates), plus ``extra``.
     """
     kind = plant_kind(plant)
+    inner: Any = base_plant(plant)
     options: dict[str, Any] = {}
     terrain = None
     if kind == "mujoco":
-        options = {"physics": _plain(plant.physics), "n_substeps": plant.n_substeps}  # type: ignore[attr-defined]
-        terrain = plant.terrain.to_dict()  # type: ignore[attr-defined]
+        options = {"physics": _plain(inner.physics), "n_substeps": inner.n_substeps}
+        terrain = inner.terrain.to_dict()
     elif kind == "reference":
         names = (
             "physics_timestep_s",
@@ -424,7 +442,7 @@ def run_settings(
             "cg_height_m",
             "tyre_friction",
         )
-        options = {n: _plain(getattr(plant, n)) for n in names}
+        options = {n: _plain(getattr(inner, n)) for n in names}
     return {
         "format": LOG_FORMAT_VERSION,
         "plant": kind,
@@ -521,9 +539,10 @@ class RunRecorder:
         self.state_every = int(state_every)
         self.steps = 0
         self.kind = plant_kind(plant)
-        self._get_state = getattr(plant, "get_state", None) if self.kind == "mujoco" else None
+        inner = base_plant(plant)
+        self._get_state = getattr(inner, "get_state", None) if self.kind == "mujoco" else None
         self._frames: _MujocoFrames | _PlanarFrames = (
-            _MujocoFrames(plant) if self.kind == "mujoco" else _PlanarFrames(plant.robot)
+            _MujocoFrames(inner) if self.kind == "mujoco" else _PlanarFrames(plant.robot)
         )
         self._command = _enc.FlatEncoder(
             [(n, k) for n, k, _ in _schemas.COMMAND_FIELDS], exact=True
@@ -540,7 +559,7 @@ class RunRecorder:
         times = np.linspace(0.0, duration_s, n)
         path = np.array([self.trajectory.sample(float(t))[0] for t in times])
         z = np.full(len(path), 0.02)
-        terrain = getattr(self.plant, "terrain", None)
+        terrain = getattr(base_plant(self.plant), "terrain", None)
         if terrain is not None:
             from ssmr_mj.terrain import ground_height, height_grid
 
@@ -682,7 +701,7 @@ def open_run_log(
     )
     files: dict[str, bytes | str] = {SETTINGS_ATTACHMENT: json.dumps(settings, indent=1)}
     if plant_kind(plant) == "mujoco":
-        files.update(_model_attachments(plant))
+        files.update(_model_attachments(base_plant(plant)))
     files.update(attachments or {})
     return RunLog(path, metadata=meta, attachments=files)
 

@@ -5,11 +5,12 @@
 faults), calls ``ssmr_mj.runner.run_closed_loop`` and returns a ``ScenarioOutcome``: the
 result (None if the run diverged or failed), the status, its reason and the event records.
 
-Logging plugs in through ``logger_factory(scenario, run_id) -> RunLog``: a context manager
-with ``on_step(t, obs, command, internals)`` and ``on_event(t_s, message)`` (see ``RunLog``).
-Until MCAP logging is wired in, a run's record is the JSON file ``record_path(...)`` beside
-where its log will go (``log_path``), and ``is_run_complete`` (what ``--resume`` trusts) checks
-that record; switching it to the ``.mcap`` file is a change to that one function.
+Logging plugs in through ``logger_factory(scenario, built) -> RunLog``, called once the run is
+built (``BuiltRun``: the plant, controller, trajectory...): a context manager with
+``on_step(t, obs, command, internals)``, ``on_event(t_s, message)`` and ``on_finish(result)``
+(``ssmr_mj.scenario_logging.ScenarioLog`` writes the run's ``.mcap`` file). A batch run's
+record is the JSON file ``record_path(...)`` and its log ``log_path(...)``;
+``is_run_complete`` (what ``--resume`` trusts) wants both, the log closed with a final status.
 """
 
 from __future__ import annotations
@@ -26,9 +27,11 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from ssmr_mj.controller import Controller, Trajectory
 from ssmr_mj.errors import PhysicsError, SsmrError
 from ssmr_mj.events import EventPlant, SensorFaultController
 from ssmr_mj.observation import Observation
+from ssmr_mj.params import RobotParams
 from ssmr_mj.plant import InitialState
 from ssmr_mj.runner import RunResult, StepCallback, run_closed_loop
 from ssmr_mj.scenario import Scenario
@@ -72,9 +75,64 @@ class RunLog(Protocol):
         """Called when a scenario event starts or ends, at simulation time ``t_s``, s."""
         ...
 
+    def on_finish(self, result: RunResult) -> None:
+        """Called once if the run reaches its duration, before the ``with`` block ends."""
+        ...
 
-LoggerFactory = Callable[[Scenario, str], RunLog]
-"""logger_factory(scenario, run_id) -> RunLog."""
+
+LoggerFactory = Callable[[Scenario, "BuiltRun"], RunLog]
+"""logger_factory(scenario, built) -> RunLog."""
+
+
+@dataclass
+class BuiltRun:
+    """A scenario resolved into what ``run_closed_loop`` takes (what a logger needs to know).
+
+    Attributes:
+        run_id: the scenario's content hash.
+        plant: the plant, wrapped in an ``EventPlant`` (its ``.plant`` is the bare plant).
+        controller: the controller, wrapped in a ``SensorFaultController``.
+        trajectory: the reference.
+        duration_s: run length, s.
+        lookahead_m: L, m.
+        start: the runner's ``start``.
+        seed: the run's seed.
+        controller_robot: the parameters the controller is told.
+    """
+
+    run_id: str
+    plant: EventPlant
+    controller: Controller
+    trajectory: Trajectory
+    duration_s: float
+    lookahead_m: float
+    start: str | InitialState
+    seed: int
+    controller_robot: RobotParams | None
+
+
+def build_run(scenario: Scenario, run_id: str | None = None) -> BuiltRun:
+    """Builds the plant, controller, trajectory and start of a scenario.
+
+    Args:
+        scenario: the validated scenario.
+        run_id: its id, if already known (else computed).
+
+    Raises:
+        ConfigError: a setting the plant or controller rejects.
+    """
+    plant = build_plant(scenario)
+    return BuiltRun(
+        run_id=run_id or scenario.run_id(),
+        plant=plant,
+        controller=SensorFaultController(scenario.controller.build(), plant),
+        trajectory=scenario.trajectory.build(),
+        duration_s=scenario.resolved_duration_s(),
+        lookahead_m=scenario.lookahead_m,
+        start=initial_state(scenario),
+        seed=scenario.seed,
+        controller_robot=scenario.controller_robot(),
+    )
 
 
 @dataclass
@@ -159,26 +217,30 @@ def run_scenario(
     outcome = ScenarioOutcome(run_id=run_id, status=STATUS_FAILED)
     plant: EventPlant | None = None
     try:
+        built = build_run(scenario, run_id)
+        plant = built.plant
         log_cm = (
-            logger_factory(scenario, run_id)
+            logger_factory(scenario, built)
             if logger_factory is not None
             else contextlib.nullcontext(None)
         )
         with log_cm as log:
-            plant = build_plant(scenario, log.on_event if log is not None else None)
-            controller = SensorFaultController(scenario.controller.build(), plant)
+            if log is not None:
+                plant.on_event = log.on_event
             outcome.result = run_closed_loop(
                 plant,
-                controller,
-                scenario.trajectory.build(),
-                duration_s=scenario.resolved_duration_s(),
-                lookahead_m=scenario.lookahead_m,
-                start=initial_state(scenario),
-                seed=scenario.seed,
-                controller_robot=scenario.controller_robot(),
+                built.controller,
+                built.trajectory,
+                duration_s=built.duration_s,
+                lookahead_m=built.lookahead_m,
+                start=built.start,
+                seed=built.seed,
+                controller_robot=built.controller_robot,
                 on_step=_chain(log.on_step if log is not None else None, on_step),
                 record_internals=record_internals,
             )
+            if log is not None:
+                log.on_finish(outcome.result)
         outcome.status = STATUS_COMPLETED
     except PhysicsError as error:
         outcome.status, outcome.reason = STATUS_DIVERGED, str(error)
@@ -242,8 +304,8 @@ def record_path(out_dir: str | os.PathLike[str], run_id: str) -> Path:
 
 
 def log_path(out_dir: str | os.PathLike[str], run_id: str) -> Path:
-    """Returns where a run's MCAP log goes: ``<out>/runs/<run_id>.mcap``."""
-    return Path(out_dir) / "runs" / f"{run_id}.mcap"
+    """Returns where a batch run's MCAP log goes: ``<out>/logs/<run_id>.mcap``."""
+    return Path(out_dir) / "logs" / f"{run_id}.mcap"
 
 
 def read_record(out_dir: str | os.PathLike[str], run_id: str) -> dict[str, Any] | None:
@@ -254,14 +316,49 @@ def read_record(out_dir: str | os.PathLike[str], run_id: str) -> dict[str, Any] 
         return None
 
 
-def is_run_complete(out_dir: str | os.PathLike[str], run_id: str) -> bool:
-    """Returns whether ``--resume`` may skip a run: its record exists with a final status.
+def log_final_status(path: str | os.PathLike[str]) -> str | None:
+    """Returns the status a run log closed with, or None if it is missing, unreadable or torn.
 
-    This is the one place to switch to "its .mcap log exists and is closed" once every run
-    writes one (``ssmr_mj.mcaplog``).
+    A log that opens, is not truncated and has its ``status`` metadata record (written when
+    the logger closes) gives that record's status (``completed``, ``diverged at t=...``,
+    ``interrupted``, ``failed: ...``).
+    """
+    import warnings
+
+    from ssmr_mj.mcaplog import LogFileError, TruncatedLogWarning, open_log
+
+    path = Path(path)
+    if not path.is_file():
+        return None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", TruncatedLogWarning)
+            log = open_log(path)
+            if log.truncated:
+                return None
+            status = log.metadata().get("status", {}).get("status")
+    except (LogFileError, OSError, ValueError, KeyError):
+        return None
+    return status if isinstance(status, str) else None
+
+
+def is_final_log_status(status: str | None) -> bool:
+    """Returns whether a log status is final: ``completed`` or ``diverged ...``."""
+    return status is not None and (status == STATUS_COMPLETED or status.startswith(STATUS_DIVERGED))
+
+
+def is_run_complete(out_dir: str | os.PathLike[str], run_id: str) -> bool:
+    """Returns whether ``--resume`` may skip a run.
+
+    The run's ``.mcap`` log (``log_path``) must exist, open, not be truncated and carry a
+    final status (``completed`` or ``diverged ...``), and its JSON record (what the tables
+    are built from) must exist with a final status too: a torn log or a missing record means
+    the run is done again.
     """
     record = read_record(out_dir, run_id)
-    return record is not None and record.get("status") in FINAL_STATUSES
+    if record is None or record.get("status") not in FINAL_STATUSES:
+        return False
+    return is_final_log_status(log_final_status(log_path(out_dir, run_id)))
 
 
 def write_text_atomic(path: str | os.PathLike[str], text: str) -> None:
@@ -286,33 +383,64 @@ def write_record(out_dir: str | os.PathLike[str], record: dict[str, Any]) -> Pat
 # --------------------------------------------------------------------------------------------
 # `ssmr run --scenario`
 # --------------------------------------------------------------------------------------------
-def run_scenario_command(name_or_path: str, sets: list[str], *, as_json: bool = False) -> int:
+def run_scenario_command(
+    name_or_path: str,
+    sets: list[str],
+    *,
+    as_json: bool = False,
+    out_dir: str | os.PathLike[str] | None = "logs",
+    log_rate: int = 5,
+) -> int:
     """Runs one scenario for ``ssmr run --scenario NAME|PATH [--set key.path=value ...]``.
 
-    Prints the metrics (a table, or one JSON object with ``as_json``) and the events.
+    Prints the metrics (a table, or one JSON object with ``as_json``), the events and the
+    log's path (``log=...``, ``"log"`` in JSON).
+
+    Args:
+        name_or_path: a library name or a scenario file.
+        sets: ``key.path=value`` overrides.
+        as_json: print one JSON object.
+        out_dir: folder of the run's ``.mcap`` log; None: no log.
+        log_rate: plotting channels every this many control periods.
 
     Returns:
         0 if the run completed, 1 if it diverged or failed (the reason goes to stderr).
 
     Raises:
-        ConfigError: a bad scenario or ``--set`` (one line naming the file and key path).
+        ConfigError: a bad scenario, ``--set`` or ``--log-rate`` (one line naming the file and
+            key path).
     """
     import sys
 
+    from ssmr_mj.errors import ConfigError
     from ssmr_mj.metrics import METRIC_UNITS
     from ssmr_mj.scenario import load_scenario
 
     scenario = load_scenario(name_or_path, sets)
-    outcome = run_scenario(scenario)
+    path: Path | None = None
+    factory: LoggerFactory | None = None
+    if out_dir is not None:
+        from ssmr_mj.run_logging import default_log_path
+        from ssmr_mj.scenario_logging import scenario_logger
+
+        if log_rate < 1:
+            raise ConfigError(f"--log-rate: must be >= 1, got {log_rate}")
+        path = default_log_path(scenario.controller.name, scenario.name, out_dir)
+        factory = scenario_logger(path, plot_every=log_rate)
+    outcome = run_scenario(scenario, logger_factory=factory)
     record = outcome_record(scenario, outcome)
+    logged = path is not None and path.exists()
     if as_json:
         out = {k: v for k, v in record.items() if k not in ("metrics", "scenario_toml")}
+        if logged:
+            out["log"] = str(path)
         out.update(record["metrics"])
         print(json.dumps(out))
     else:
         print(
             f"scenario={scenario.name}, run_id={outcome.run_id}, controller="
             f"{scenario.controller.name}, plant={scenario.plant}, status={outcome.status}"
+            + (f", log={path}" if logged else "")
         )
         for t_s, message in outcome.events:
             print(f"  t={t_s:8.3f} s  {message}")
@@ -342,6 +470,9 @@ SCENARIO_EXCLUSIVE_FLAGS = {
 def run_from_cli_args(args: Any) -> int:
     """``ssmr run --scenario NAME|PATH [--set key.path=value ...] [--json]``.
 
+    Writes the run's log to ``--out`` (default logs/) unless ``--no-log``, the plotting
+    channels every ``--log-rate`` periods, like a plain ``ssmr run``.
+
     Raises:
         ConfigError: a flag that the scenario sets itself was given too (the message names
             the ``--set`` key to use instead), or a bad scenario.
@@ -352,4 +483,11 @@ def run_from_cli_args(args: Any) -> int:
         if getattr(args, flag, None) not in (None, [], ""):
             option = "--" + flag.replace("_", "-")
             raise ConfigError(f"{option}: not with --scenario; use --set {key}=...")
-    return run_scenario_command(args.scenario, list(args.set or []), as_json=args.json)
+    no_log = bool(getattr(args, "no_log", False))
+    return run_scenario_command(
+        args.scenario,
+        list(args.set or []),
+        as_json=args.json,
+        out_dir=None if no_log else getattr(args, "out", "logs"),
+        log_rate=int(getattr(args, "log_rate", 5)),
+    )

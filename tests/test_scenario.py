@@ -355,11 +355,12 @@ def test_cli_scenarios_lists_one_line_each(capsys):
 
 
 def test_cli_run_scenario_prints_events_and_metrics(capsys):
-    argv = ["run", "--scenario", "s-lost-wheel", "--set", "duration_s=1.5"]
+    argv = ["run", "--scenario", "s-lost-wheel", "--set", "duration_s=1.5", "--no-log"]
     argv += ["--set", "events[0].t_s=0.5", "--set", "plant=reference", "--json"]
     assert main(argv) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["status"] == "completed" and out["scenario"] == "s-lost-wheel"
+    assert "log" not in out
     assert out["events"] == [[pytest.approx(0.5), "event: wheel_torque_loss wheel=fl, factor=0.0"]]
     assert (
         out["e_x_rms"] > 0

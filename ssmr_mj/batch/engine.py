@@ -6,11 +6,12 @@ Output folder::
     <out>/results.csv          one row per run: labels, status, reason, every metric (bit-exact)
     <out>/results.md           the same with the paper's metrics, for reading
     <out>/plots/<metric>.png   error distributions per scenario and controller
-    <out>/runs/<run_id>.json   each run's record (and, once logging is wired, <run_id>.mcap)
+    <out>/runs/<run_id>.json   each run's record
+    <out>/logs/<run_id>.mcap   each run's log (written by the worker)
 
 A run's record is written by this process as soon as its future completes, atomically; a
 failed or diverged run is recorded with its reason and the batch goes on. ``resume`` skips the
-runs ``ssmr_mj.scenario_run.is_run_complete`` accepts.
+runs ``ssmr_mj.scenario_run.is_run_complete`` accepts (record and log both final).
 """
 
 from __future__ import annotations
@@ -109,7 +110,7 @@ def run_batch(
         backend: inline, process or ray (``ssmr_mj.batch.executors``).
         workers: worker processes / local Ray CPUs; None: the CPUs of this machine.
         address: Ray cluster address (ray only); None: a local cluster for this batch.
-        resume: skip runs whose record is complete.
+        resume: skip complete runs (``is_run_complete``: record and log final).
         force: rerun everything even if ``out_dir`` holds results.
         progress: show a progress bar; None: only when stderr is a terminal.
         on_record: called with each new record as it is written (tests, custom reporting).
@@ -130,6 +131,7 @@ def run_batch(
             "--resume continues it, --force reruns every run"
         )
     (out / "runs").mkdir(parents=True, exist_ok=True)
+    (out / "logs").mkdir(parents=True, exist_ok=True)
     todo = [t for t in tasks if force or not (resume and is_run_complete(out, t.run_id))]
     # Longest first (stable), so that a long run does not start last and hold up the end.
     todo.sort(key=estimated_cost_s, reverse=True)
@@ -170,9 +172,9 @@ def run_batch(
             on_record(task, record)
 
     try:
-        broken = _run_all(todo, backend, workers, address, finish)
+        broken = _run_all(todo, out, backend, workers, address, finish)
         for task in broken:  # a worker process died: run each alone, so only its own fails
-            finish(task, _run_isolated(task))
+            finish(task, _run_isolated(task, out))
     except BaseException:
         bar.close()
         manifest.update(status="interrupted", finished_utc=_now())
@@ -252,8 +254,14 @@ def _fill_manifest(manifest: dict[str, Any], out: Path, tasks: list[RunTask]) ->
     ]
 
 
+def task_payload(task: RunTask, out: Path) -> dict[str, Any]:
+    """Returns the worker's payload: the task's, plus where its log goes (absolute path)."""
+    return {**task.payload(), "log_path": str(log_path(out, task.run_id).resolve())}
+
+
 def _run_all(
     todo: list[RunTask],
+    out: Path,
     backend: str,
     workers: int | None,
     address: str | None,
@@ -278,19 +286,19 @@ def _run_all(
         if isinstance(executor, InlineExecutor):
             # submit() runs the task: record each one before starting the next.
             for task in todo:
-                collect(task, executor.submit(run_task, task.payload()))
+                collect(task, executor.submit(run_task, task_payload(task, out)))
             return broken
-        futures = {executor.submit(run_task, t.payload()): t for t in todo}
+        futures = {executor.submit(run_task, task_payload(t, out)): t for t in todo}
         for future in concurrent.futures.as_completed(futures):
             collect(futures[future], future)
     return broken
 
 
-def _run_isolated(task: RunTask) -> dict[str, Any]:
+def _run_isolated(task: RunTask, out: Path) -> dict[str, Any]:
     """Runs one task in a fresh single-worker pool; a crash there fails only this run."""
     pool = concurrent.futures.ProcessPoolExecutor(max_workers=1, mp_context=process_context())
     try:
-        return pool.submit(run_task, task.payload()).result()
+        return pool.submit(run_task, task_payload(task, out)).result()
     except BrokenProcessPool:
         return _failed(task, "the worker process died (a crash in native code?)")
     finally:

@@ -25,7 +25,12 @@ from ssmr_mj.errors import ConfigError
 BACKENDS = ("inline", "process", "ray")
 """Backend names ``make_executor`` accepts."""
 
-PRELOAD_MODULES = ["ssmr_mj.batch.worker", "ssmr_mj.sim", "ssmr_mj.controllers.coordinated_arc"]
+PRELOAD_MODULES = [
+    "ssmr_mj.batch.worker",
+    "ssmr_mj.scenario_logging",
+    "ssmr_mj.sim",
+    "ssmr_mj.controllers.coordinated_arc",
+]
 """Imported once by the forkserver, so each forked worker starts warm."""
 
 

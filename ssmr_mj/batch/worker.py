@@ -1,4 +1,4 @@
-"""The function every backend runs: one run from plain data to its JSON record.
+"""The function every backend runs: one run from plain data to its JSON record and its log.
 
 It is a top-level function of an importable module taking and returning plain data, so it
 works under every start method (fork, forkserver, spawn) and on Ray workers.
@@ -9,6 +9,7 @@ from __future__ import annotations
 import traceback
 from typing import Any
 
+from ssmr_mj.run_logging import DEFAULT_PLOT_EVERY
 from ssmr_mj.scenario_run import (
     STATUS_FAILED,
     outcome_record,
@@ -20,12 +21,17 @@ def run_task(payload: dict[str, Any]) -> dict[str, Any]:
     """Runs one batch run and returns its record (``ssmr_mj.scenario_run.outcome_record``).
 
     Never raises for a bad run: a scenario that fails to build, a controller error or a
-    divergence comes back as a record with status failed or diverged and the reason.
+    divergence comes back as a record with status failed or diverged and the reason. With a
+    ``log_path`` the run is written there as an ``.mcap`` log (``ScenarioLog``; its status
+    says the same as the record's).
 
     Args:
-        payload: ``RunTask.payload()``: ``run_id`` and ``scenario`` (its TOML tables).
+        payload: ``RunTask.payload()``: ``run_id`` and ``scenario`` (its TOML tables), plus
+            optional ``log_path`` (str) and ``log_rate`` (plotting channels every this many
+            control periods).
     """
     from ssmr_mj.scenario import scenario_from_dict
+    from ssmr_mj.scenario_logging import scenario_logger
 
     run_id = payload["run_id"]
     try:
@@ -34,7 +40,13 @@ def run_task(payload: dict[str, Any]) -> dict[str, Any]:
             # The worker's code resolves the scenario differently from the driver's (another
             # version on a remote node): its results would not belong to this id.
             raise RuntimeError(f"run id mismatch on the worker ({scenario.run_id()})")
-        record = outcome_record(scenario, run_scenario(scenario))
+        log = payload.get("log_path")
+        factory = (
+            None
+            if log is None
+            else scenario_logger(log, plot_every=int(payload.get("log_rate", DEFAULT_PLOT_EVERY)))
+        )
+        record = outcome_record(scenario, run_scenario(scenario, logger_factory=factory))
     except Exception as error:  # noqa: BLE001 - one bad run must never stop a batch
         last = traceback.extract_tb(error.__traceback__)[-1:]
         where = f" at {last[0].filename}:{last[0].lineno}" if last else ""

@@ -203,19 +203,20 @@ def _sigterm_as_interrupt(signum: int, frame: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Runs and prints the metrics (SIGTERM ends the run like Ctrl-C: the log closes)."""
-    if args.scenario is not None:
-        from ssmr_mj.scenario_run import run_from_cli_args
-
-        return run_from_cli_args(args)
-    if args.set:
-        raise ConfigError("--set: only with --scenario")
-    if args.controller is None or args.trajectory is None:
-        raise ConfigError("--controller and --trajectory are required without --scenario")
+    if args.scenario is None:
+        if args.set:
+            raise ConfigError("--set: only with --scenario")
+        if args.controller is None or args.trajectory is None:
+            raise ConfigError("--controller and --trajectory are required without --scenario")
     try:
         previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     except ValueError:  # not the main thread: leave signals alone
         previous = None
     try:
+        if args.scenario is not None:
+            from ssmr_mj.scenario_run import run_from_cli_args
+
+            return run_from_cli_args(args)
         result, about = execute(args)
     finally:
         if previous is not None:

@@ -8,6 +8,12 @@ steps differently in the last digits). The first ``/state`` is restored with
 ``mj_step``. Every period the re-simulated chassis x, y (``qpos``) are compared with the
 logged ``/replay`` pose, and at every logged ``/state`` the whole integration state is compared,
 all with ``==``: the first difference is reported with its time.
+
+A scenario run's events (``run.json`` ``events``) that change the plant or the applied torque
+(a payload, friction, a push, a belt or damper fault, a torque fault) are not in the logged
+model or commands, so the re-simulation stops before the first of them and says so
+(``stopped_at_event``) instead of reporting a divergence; encoder faults change only what the
+controller saw, which the logged commands already include.
 """
 
 from __future__ import annotations
@@ -20,9 +26,13 @@ from pathlib import Path
 import numpy as np
 
 from ssmr_mj.errors import ConfigError
+from ssmr_mj.events import SENSOR_EVENTS
 from ssmr_mj.replay.data import RunData, load_run
 from ssmr_mj.replay.fastread import read_topics
 from ssmr_mj.run_logging import MJB_ATTACHMENT
+
+EVENT_TIME_EPS_S = 1e-9
+"""Slack of an event's start time, s (``ssmr_mj.events``: due when ``t_s <= t + 1e-9``)."""
 
 
 @dataclass(frozen=True)
@@ -37,6 +47,7 @@ class VerifyResult:
         first_mismatch_s: time of the first difference, s (None if identical).
         detail: what differed there (which check, which component, how much).
         notes: caveats (truncated log, MuJoCo version differs...).
+        stopped_at_event: the scenario event the re-simulation stopped before ("" if none).
     """
 
     identical: bool
@@ -46,11 +57,13 @@ class VerifyResult:
     first_mismatch_s: float | None = None
     detail: str = ""
     notes: tuple[str, ...] = ()
+    stopped_at_event: str = ""
 
     def summary(self) -> str:
         """Returns the one-paragraph verdict ``ssmr replay --verify`` prints."""
+        until = " until the first scenario event" if self.stopped_at_event else ""
         head = (
-            f"bit-identical: {self.periods} control periods re-simulated to t = "
+            f"bit-identical{until}: {self.periods} control periods re-simulated to t = "
             f"{self.end_time_s:.3f} s, {self.states_checked} logged states and every period's "
             "pose match exactly"
             if self.identical
@@ -92,6 +105,24 @@ def _describe(model: object, want: np.ndarray, got: np.ndarray) -> str:
     )
 
 
+REPLAYABLE_EVENT_KINDS = frozenset(cls.kind for cls in SENSOR_EVENTS)
+"""Event kinds ``--verify`` re-simulates through: they change only what the controller sees."""
+
+
+def first_plant_event(settings: dict) -> tuple[float, str] | None:
+    """Returns (t_s, kind) of the first logged scenario event that changes the plant, or None.
+
+    Args:
+        settings: the log's ``run.json`` (its ``events``: ``event_to_dict`` tables).
+    """
+    events = [
+        (float(e["t_s"]), str(e["kind"]))
+        for e in settings.get("events") or []
+        if isinstance(e, dict) and e.get("kind") not in REPLAYABLE_EVENT_KINDS
+    ]
+    return min(events) if events else None
+
+
 def load_model(run: RunData) -> object:
     """Returns the ``MjModel`` in the log's ``model.mjb`` attachment.
 
@@ -119,7 +150,8 @@ def verify_run(path: str | os.PathLike[str] | RunData) -> VerifyResult:
         The :class:`VerifyResult`.
 
     Raises:
-        ConfigError: the log is of the reference plant, or lacks the model or states.
+        ConfigError: the log is of the reference plant, or lacks the model or states; a
+            scenario event changes the plant from the first period on (nothing to compare).
     """
     import mujoco
 
@@ -181,8 +213,18 @@ def verify_run(path: str | os.PathLike[str] | RunData) -> VerifyResult:
     root = int(model.jnt_qposadr[model.joint("root").id])
     checked = 1
 
+    event = first_plant_event(run.settings)
+    if event is not None and event[0] <= t0_ns / 1e9 + EVENT_TIME_EPS_S:
+        raise ConfigError(
+            f"--verify: cannot re-simulate this run: scenario event {event[1]} at t = "
+            f"{event[0]:.3f} s changes the plant from the start, and the log holds only the "
+            "nominal model and the controller's commands"
+        )
+    stopped = ""
+
     def result(k: int, mismatch_s: float | None = None, detail: str = "") -> VerifyResult:
         return VerifyResult(
+            stopped_at_event=stopped,
             identical=mismatch_s is None,
             periods=k,
             states_checked=checked,
@@ -194,6 +236,16 @@ def verify_run(path: str | os.PathLike[str] | RunData) -> VerifyResult:
 
     for k in range(cmd_ns.size):
         t_ns = int(cmd_ns[k])
+        if event is not None and t_ns / 1e9 + EVENT_TIME_EPS_S >= event[0]:
+            # The plant applies the event at the end of the period reaching its time: from
+            # this command on, the logged model and commands are not what the plant ran.
+            stopped = event[1]
+            notes.append(
+                f"stopped at t = {t_ns / 1e9:.3f} s: scenario event {event[1]} (t_s = "
+                f"{event[0]:g}) changes the plant there, and --verify cannot re-simulate "
+                "scenario events (the log holds the nominal model and the controller's commands)"
+            )
+            return result(k)
         if k and t_ns - int(cmd_ns[k - 1]) != period_ns:
             notes.append(f"commands missing before t = {t_ns / 1e9:.3f} s: stopped there")
             return result(k)
