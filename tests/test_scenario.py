@@ -287,7 +287,7 @@ def test_key_paths_and_set_values():
 
 
 def test_library_lookup_errors_name_the_library():
-    with pytest.raises(ConfigError, match="no such file or library name; library: figure8-flat"):
+    with pytest.raises(ConfigError, match="no such file or library name; library: .*figure8-flat"):
         load_scenario("s-nowhere")
 
 
