@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from ssmr_mj.params import WHEELS
-
 CHASSIS = "chassis"
 ROOT_JOINT = "root"
 PAYLOAD = "payload"
@@ -62,6 +60,3 @@ def motor(w: str) -> str:
 def load_site(w: str) -> str:
     """Site around wheel ``w`` whose touch sensor reads the normal load."""
     return f"{w}_load"
-
-
-ALL_WHEELS = WHEELS

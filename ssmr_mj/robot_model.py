@@ -19,6 +19,7 @@ import mujoco
 import numpy as np
 
 from ssmr_mj import names
+from ssmr_mj.errors import ConfigError
 from ssmr_mj.params import CHI, GRAVITY_MPS2, SIGMA, WHEELS, RobotParams
 
 ARM_INBOARD_OFFSET_M = 0.02
@@ -108,8 +109,6 @@ def mass_properties(robot: RobotParams) -> MassProperties:
     Raises:
         ConfigError: if the mass split cannot meet J (the chassis would need negative inertia).
     """
-    from ssmr_mj.errors import ConfigError
-
     r, w = robot.wheel_radius_m, robot.wheel_width_m
     m_w, m_a = robot.wheel_mass_kg, robot.arm_mass_kg
     wheel_inertia = (
@@ -146,7 +145,6 @@ def mass_properties(robot: RobotParams) -> MassProperties:
     chassis_inertia = (share * hy**2, share * hx**2, izz)
 
     # Damper statics about the hinge (static ride, level ground, equal loads).
-    g0 = corners[0]
     n_static = robot.mass_kg * GRAVITY_MPS2 / 4
     lever = robot.damper_lever_m
     moment = n_static * a - m_w * GRAVITY_MPS2 * a - m_a * GRAVITY_MPS2 * a / 2
@@ -158,7 +156,6 @@ def mass_properties(robot: RobotParams) -> MassProperties:
     wheel_rate = stiffness / ratio**2
     sprung_mass = preload / ratio / GRAVITY_MPS2
     wheel_damping = 2 * robot.suspension_damping_ratio * math.sqrt(wheel_rate * sprung_mass)
-    del g0
     return MassProperties(
         chassis_com=(float(chassis_xy[0]), float(chassis_xy[1]), CHASSIS_COM_HEIGHT_M),
         chassis_inertia=chassis_inertia,

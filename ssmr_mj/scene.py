@@ -9,6 +9,7 @@ import mujoco
 from ssmr_mj.errors import ConfigError
 from ssmr_mj.params import RobotParams
 from ssmr_mj.robot_model import MassProperties, add_robot
+from ssmr_mj.terrain import add_terrain, make_terrain
 
 
 @dataclass(frozen=True)
@@ -72,13 +73,7 @@ def build_spec(
     spec.worldbody.add_light(
         name="sun", pos=[0, 0, 6], dir=[0.2, 0.3, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
     )
-    if terrain is None:
-        from ssmr_mj.terrain import make_terrain
-
-        terrain = make_terrain("flat")
-    from ssmr_mj.terrain import add_terrain
-
-    add_terrain(spec, terrain)
+    add_terrain(spec, terrain if terrain is not None else make_terrain("flat"))
     props = add_robot(spec, robot)
     return spec, props
 

@@ -19,6 +19,7 @@ from ssmr_mj.params import SIGMA, WHEELS, RobotParams
 from ssmr_mj.plant import InitialState
 from ssmr_mj.robot_model import corner_geometry
 from ssmr_mj.scene import PhysicsOptions, build_spec, compile_spec
+from ssmr_mj.terrain import TerrainParams, ground_height, make_terrain
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
 """The state that makes a rerun bit-identical (time, qpos, qvel, act, ctrl, applied forces)."""
@@ -49,8 +50,6 @@ mujoco.set_mju_user_warning(_route_mujoco_warning)
 
 
 def _resolve_terrain(terrain: object | None) -> object:
-    from ssmr_mj.terrain import TerrainParams, make_terrain
-
     if terrain is None:
         return make_terrain("flat")
     if isinstance(terrain, str):
@@ -145,10 +144,10 @@ class Simulation:
         self._s_motor_pos = sensor_index("motor_pos")
         self._s_motor_vel = sensor_index("motor_vel")
         self._s_damper = sensor_index("damper_length")
-        self._s_load = sensor_index("load")
-        if not np.array_equal(self._s_load, self._s_load[0] + np.arange(4)):
+        loads = sensor_index("load")
+        if not np.array_equal(loads, loads[0] + np.arange(4)):
             raise AssertionError("the four load sensors must be adjacent in sensordata")
-        self._load_slice = slice(int(self._s_load[0]), int(self._s_load[0]) + 4)
+        self._load_slice = slice(int(loads[0]), int(loads[0]) + 4)
         self._s_gyro = sadr(names.IMU_GYRO)
         self._s_accel = sadr(names.IMU_ACCEL)
         self._s_quat = sadr(names.IMU_QUAT)
@@ -175,8 +174,6 @@ class Simulation:
         On uneven ground the chassis is tilted to the plane through the four contact points
         and each arm takes up what that plane leaves, so the robot starts standing.
         """
-        from ssmr_mj.terrain import ground_height
-
         m, d, r = self.model, self.data, self.robot
         mujoco.mj_resetData(m, d)
         yaw = float(initial.yaw_rad)
@@ -234,7 +231,7 @@ class Simulation:
         d.qvel[self._gear_v] = np.asarray(wheel_speed) * r.belt_ratio
         mujoco.mj_forward(m, d)
         self._warning_counts[:] = d.warning.number
-        self._mean_load = d.sensordata[self._s_load]
+        self._mean_load = d.sensordata[self._load_slice].copy()
         self._last_yaw = yaw
         self._yaw_turns = 0.0
         self._check()
@@ -332,7 +329,7 @@ class Simulation:
         mujoco.mj_setState(self.model, self.data, np.asarray(state, dtype=float), STATE_SPEC)
         mujoco.mj_forward(self.model, self.data)
         self._warning_counts[:] = self.data.warning.number
-        self._mean_load = self.data.sensordata[self._s_load]
+        self._mean_load = self.data.sensordata[self._load_slice].copy()
 
     # --- scenario events (ssmr_mj.events) ----------------------------------------------------
     # Small setters that ssmr_mj.events.EventPlant calls at an event's time. Each changes a
