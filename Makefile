@@ -1,17 +1,39 @@
 # Two commands on a fresh machine: `make demo` (the main job) and `make test`.
-# Each creates .venv and installs the project into it when pyproject.toml changed.
+# Each creates .venv and installs into it, from the exact versions of requirements.lock, when
+# the lock or pyproject.toml changed. `make lock` refreshes the lock from pyproject's ranges.
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
+LOCK := requirements.lock
+# Every extra the tests use: the lock holds all of them, so a fresh clone tests what CI tests.
+LOCK_EXTRAS := test,ray,video
+LOCK_VENV := .venv-lock
 
-.PHONY: demo drive test lint format bench mjcf clean
+.PHONY: demo drive test lint format bench mjcf lock clean
 
-$(STAMP): pyproject.toml
+# The lock pins pip and setuptools too; the project itself installs without resolving anything
+# (--no-deps) and builds with the locked setuptools (--no-build-isolation).
+$(STAMP): pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test,ray]'
+	$(PY) -m pip install --quiet --require-virtualenv -r $(LOCK)
+	$(PY) -m pip install --quiet --require-virtualenv --no-deps --no-build-isolation -e .
+	$(PY) -m pip check
 	touch $(STAMP)
+
+# Refresh on purpose (and say why in the commit): resolves pyproject.toml's ranges today in a
+# throw-away venv and writes every installed version, pip and setuptools included.
+lock:
+	rm -rf $(LOCK_VENV)
+	$(PYTHON) -m venv $(LOCK_VENV)
+	$(LOCK_VENV)/bin/python -m pip install --quiet --upgrade pip setuptools
+	$(LOCK_VENV)/bin/python -m pip install --quiet '.[$(LOCK_EXTRAS)]'
+	{ echo "# Exact versions that make demo/test install. Made by 'make lock' on"; \
+	  echo "# $$($(LOCK_VENV)/bin/python -c 'import platform as p; print(p.python_implementation(), p.python_version(), p.system(), p.machine())')"; \
+	  echo "# from pyproject.toml with extras [$(LOCK_EXTRAS)]. Do not edit by hand."; \
+	  $(LOCK_VENV)/bin/python -m pip freeze --all --exclude ssmr-mj; } > $(LOCK).new
+	mv $(LOCK).new $(LOCK)
+	rm -rf $(LOCK_VENV)
 
 # The main job: the paper's comparison as a headless batch (re-running resumes it).
 demo: $(STAMP)
@@ -40,4 +62,4 @@ mjcf: $(STAMP)
 	$(VENV)/bin/ssmr mjcf --out mjcf
 
 clean:
-	rm -rf $(VENV) build dist *.egg-info
+	rm -rf $(VENV) $(LOCK_VENV) build dist *.egg-info

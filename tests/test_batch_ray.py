@@ -1,12 +1,22 @@
 """The same batch on a real local Ray cluster (``ray start --head``) gives the serial results.
 
-The test starts its own head node in its own session, points ``ssmr batch --backend ray
---address`` at it, and stops it again (SIGTERM to the ``ray start --block`` process it started,
-which shuts its raylet and GCS down; SIGKILL to that session only if that hangs).
+The test starts its own head node and stops it again (SIGTERM to the ``ray start --block``
+process it started, which shuts its raylet and GCS down; SIGKILL to that process group only if
+that hangs). Two things make the cluster what a user should run:
+
+- **Token authentication** (on by default since Ray 2.61): the fixture writes a random token to
+  a file only its owner can read and passes ``RAY_AUTH_TOKEN_PATH`` to the head node and to the
+  client, as Ray documents for ``ray start``.
+- **Loopback only.** ``ray start`` replaces 127.0.0.1 by the machine's own address and its GCS,
+  raylet and agents bind every interface, so a flag cannot keep it local. The head node runs in
+  a network namespace of its own (``unshare --net``) whose only interface is ``lo``, and the
+  client joins it (``nsenter --net``). There Ray takes 127.0.0.1 as the node address. The test
+  lists the sockets the cluster's processes listen on and checks that each is on loopback.
 """
 
 import json
 import os
+import secrets
 import shutil
 import signal
 import socket
@@ -18,6 +28,8 @@ from pathlib import Path
 import pytest
 
 pytest.importorskip("ray", reason="the Ray backend needs the extra: pip install 'ssmr-mj[ray]'")
+
+from proctools import interfaces, listeners  # noqa: E402
 
 from ssmr_mj.batch import load_batch, run_batch  # noqa: E402
 
@@ -41,37 +53,49 @@ START_TIMEOUT_S = 40.0
 RAY_BATCH_TIMEOUT_S = 60.0
 
 
-def _free_port():
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
+def _can_make_network_namespace() -> bool:
+    if not (shutil.which("unshare") and shutil.which("nsenter") and shutil.which("ip")):
+        return False
+    probe = subprocess.run(
+        ["unshare", "--net", "ip", "link", "set", "lo", "up"], capture_output=True, timeout=10
+    )
+    return probe.returncode == 0
 
 
 @pytest.fixture
 def ray_head(tmp_path):
-    """Yields the address of a fresh local Ray head node with 2 CPUs."""
+    """Yields (address, env, head pid) of a fresh loopback-only Ray head node with 2 CPUs."""
+    if not _can_make_network_namespace():
+        pytest.skip("needs unshare/nsenter/ip and the right to make a network namespace (root)")
     ray_cli = Path(sys.executable).with_name("ray")
-    port = _free_port()
+    port = 6379  # the namespace is new and empty: Ray's default port is free in it
+    token = tmp_path / "ray-auth-token"
+    token.touch(mode=0o600)
+    token.write_text(secrets.token_hex(32))
     log = tmp_path / "ray-start.log"
-    temp_dir = Path("/tmp") / f"ssmr_ray_{port}"  # Ray's socket paths must stay short
-    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
+    temp_dir = Path("/tmp") / f"ssmr_ray_{secrets.token_hex(4)}"  # socket paths stay short
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_TOKEN_PATH": str(token)}
+    command = [
+        "unshare",
+        "--net",
+        "sh",
+        "-c",
+        'ip link set lo up && exec "$@"',
+        "sh",
+        str(ray_cli),
+        "start",
+        "--head",
+        "--block",
+        f"--port={port}",
+        "--node-ip-address=127.0.0.1",
+        "--num-cpus=2",
+        "--include-dashboard=false",
+        "--disable-usage-stats",
+        f"--temp-dir={temp_dir}",
+    ]
     with open(log, "w") as handle:
         process = subprocess.Popen(
-            [
-                str(ray_cli),
-                "start",
-                "--head",
-                "--block",
-                f"--port={port}",
-                "--num-cpus=2",
-                "--include-dashboard=false",
-                "--disable-usage-stats",
-                f"--temp-dir={temp_dir}",
-            ],
-            stdout=handle,
-            stderr=subprocess.STDOUT,
-            start_new_session=True,
-            env=env,
+            command, stdout=handle, stderr=subprocess.STDOUT, start_new_session=True, env=env
         )
     try:
         deadline = time.monotonic() + START_TIMEOUT_S
@@ -79,7 +103,7 @@ def ray_head(tmp_path):
             assert process.poll() is None, log.read_text()[-2000:]
             assert time.monotonic() < deadline, "ray start timed out:\n" + log.read_text()[-2000:]
             time.sleep(0.2)
-        yield f"127.0.0.1:{port}"
+        yield f"127.0.0.1:{port}", env, process.pid
     finally:
         process.send_signal(signal.SIGTERM)
         try:
@@ -90,7 +114,35 @@ def ray_head(tmp_path):
         shutil.rmtree(temp_dir, ignore_errors=True)
 
 
+def test_ray_cluster_listens_on_loopback_only(ray_head):
+    _, _, pid = ray_head
+    assert interfaces(pid) == ["lo"]
+    found = listeners(pid)
+    print("\n".join(f"{x.command} (pid {x.pid}) listens on {x.address}:{x.port}" for x in found))
+    commands = {x.command for x in found}
+    assert "gcs_server" in commands and "raylet" in commands, found
+    # With lo as its only interface Ray takes 127.0.0.1 as the node address and binds every
+    # socket to it (no wildcard binds): nothing listens beyond loopback.
+    assert {x.address for x in found} <= {"127.0.0.1", "::1", "::ffff:127.0.0.1"}, found
+
+
+def test_ray_cluster_refuses_a_client_without_the_token(ray_head, tmp_path):
+    address, env, pid = ray_head
+    wrong = tmp_path / "wrong-token"
+    wrong.write_text(secrets.token_hex(32))
+    code = f"import ray; ray.init(address={address!r}); print('connected')"
+    result = subprocess.run(
+        ["nsenter", f"--net=/proc/{pid}/ns/net", sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=RAY_BATCH_TIMEOUT_S,
+        env={**env, "RAY_AUTH_TOKEN_PATH": str(wrong)},
+    )
+    assert result.returncode != 0 and "connected" not in result.stdout
+
+
 def test_ray_cluster_gives_the_serial_and_process_results(tmp_path, ray_head):
+    address, env, pid = ray_head
     path = tmp_path / "batch.toml"
     path.write_text(BATCH)
     batch = load_batch(path)
@@ -100,6 +152,8 @@ def test_ray_cluster_gives_the_serial_and_process_results(tmp_path, ray_head):
     # time even if the cluster stalls (subprocess.run kills the child at the timeout).
     result = subprocess.run(
         [
+            "nsenter",
+            f"--net=/proc/{pid}/ns/net",
             sys.executable,
             "-m",
             "ssmr_mj.cli",
@@ -108,13 +162,14 @@ def test_ray_cluster_gives_the_serial_and_process_results(tmp_path, ray_head):
             "--backend",
             "ray",
             "--address",
-            ray_head,
+            address,
             "--out",
             str(tmp_path / "ray"),
         ],
         capture_output=True,
         text=True,
         timeout=RAY_BATCH_TIMEOUT_S,
+        env=env,
     )
     assert result.returncode == 0, result.stderr[-2000:]
     assert result.stdout.startswith("batch ray-check: 8 runs (8 completed)"), result.stdout
@@ -123,4 +178,4 @@ def test_ray_cluster_gives_the_serial_and_process_results(tmp_path, ray_head):
     assert (tmp_path / "pool" / "results.csv").read_text() == table
     assert (tmp_path / "ray" / "results.csv").read_text() == table
     manifest = json.loads((tmp_path / "ray" / "manifest.json").read_text())
-    assert manifest["backend"] == "ray" and manifest["address"] == ray_head
+    assert manifest["backend"] == "ray" and manifest["address"] == address

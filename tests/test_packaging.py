@@ -1,9 +1,13 @@
 """The wheel carries mjcf/, controllers/ and scenarios/, and works outside the checkout."""
 
+import ast
+import importlib.metadata
+import re
 import subprocess
 import sys
 import sysconfig
 import textwrap
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -83,3 +87,69 @@ def test_wheel_installs_in_a_fresh_venv_and_steps(tmp_path):
         [str(python), "-c", script], cwd=tmp_path, check=True, capture_output=True, text=True
     )
     assert out.stdout.startswith("ok")
+
+
+def _lock_pins() -> dict[str, str]:
+    pins = {}
+    for line in (REPO / "requirements.lock").read_text().splitlines():
+        if line and not line.startswith("#"):
+            name, _, version = line.partition("==")
+            assert version, f"requirements.lock: {line!r} is not an exact pin"
+            pins[_canonical(name)] = version
+    return pins
+
+
+def _canonical(name: str) -> str:
+    return re.sub(r"[-_.]+", "-", name).lower()
+
+
+def _declared() -> dict[str, set[str]]:
+    """Declared distributions -> the extras they belong to ("" for the core)."""
+    project = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]
+    found: dict[str, set[str]] = {}
+    groups = {"": project["dependencies"], **project["optional-dependencies"]}
+    for group, requirements in groups.items():
+        for requirement in requirements:
+            name = _canonical(re.split(r"[\s\[<>=!~;]", requirement, maxsplit=1)[0])
+            found.setdefault(name, set()).add(group)
+    return found
+
+
+def test_this_environment_is_the_lock():
+    """The suite runs on exactly the locked versions (what `make test` installs)."""
+    pins = _lock_pins()
+    installed = {
+        _canonical(dist.metadata["Name"]): dist.version
+        for dist in importlib.metadata.distributions()
+        if _canonical(dist.metadata["Name"]) != "ssmr-mj"
+    }
+    assert installed == pins, "run `make clean test`, or `make lock` on purpose"
+
+
+def test_lock_covers_every_declared_dependency_and_extra():
+    pins = _lock_pins()
+    missing = sorted(set(_declared()) - set(pins))
+    assert not missing, f"declared but not locked: {missing}; run `make lock`"
+
+
+def test_every_third_party_import_is_declared():
+    """What the code imports is declared itself, not brought by another dependency."""
+    providers = importlib.metadata.packages_distributions()
+    declared = _declared()
+    undeclared = {}
+    for root in ("ssmr_mj", "controllers"):
+        for path in (REPO / root).rglob("*.py"):
+            for node in ast.walk(ast.parse(path.read_text())):
+                names = []
+                if isinstance(node, ast.Import):
+                    names = [alias.name for alias in node.names]
+                elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                    names = [node.module]
+                for name in names:
+                    top = name.split(".")[0]
+                    if top in sys.stdlib_module_names or top == "ssmr_mj":
+                        continue
+                    dists = {_canonical(d) for d in providers.get(top, [top])}
+                    if not dists & set(declared):
+                        undeclared[top] = f"{path.relative_to(REPO)}"
+    assert not undeclared, f"imported but not declared in pyproject.toml: {undeclared}"
