@@ -16,6 +16,14 @@ def build_parser() -> argparse.ArgumentParser:
     """Returns the parser with every sub-command of ``ssmr_mj.commands`` registered."""
     parser = argparse.ArgumentParser(prog="ssmr", description=__doc__)
     parser.add_argument("--version", action="version", version=f"ssmr-mj {__version__}")
+    parser.add_argument(
+        "--import-controller",
+        action="append",
+        default=[],
+        metavar="MODULE:CLASS",
+        help="import this controller class and accept its module:Class path as a controller "
+        "name (repeatable); names in scenario, batch and log files never import anything",
+    )
     subparsers = parser.add_subparsers(dest="command", required=True)
     for module_name in COMMANDS:
         importlib.import_module(module_name).add_parser(subparsers)
@@ -26,6 +34,11 @@ def main(argv: list[str] | None = None) -> int:
     """Runs ``ssmr``; returns the process exit code."""
     args = build_parser().parse_args(argv)
     try:
+        if args.import_controller:
+            from ssmr_mj.registry import allow_import
+
+            for target in args.import_controller:
+                allow_import(target)
         return int(args.func(args) or 0)
     except SsmrError as error:
         print(f"ssmr {args.command}: error: {error}", file=sys.stderr)

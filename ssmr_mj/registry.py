@@ -1,4 +1,4 @@
-"""Controllers by name: the built-ins, third-party plug-ins, and ``module:Class`` paths.
+"""Controllers by name: the built-ins, third-party plug-ins, and allowed ``module:Class`` paths.
 
 - Built-ins: ``kinematic_pid``, ``dynamic_arc``, ``coordinated_arc`` (lazy ``module:Class``).
 - Plug-ins: entry points in the group ``ssmr_mj.controllers`` (``importlib.metadata``), e.g.
@@ -8,7 +8,10 @@
       my_ctrl = "my_pkg.ctrl:MyController"
 
   Set the environment variable ``SSMR_MJ_DISABLE_PLUGINS=1`` to ignore them.
-- Anything else containing ``:`` is imported as ``module:Class``.
+- A ``module:Class`` path only after ``allow_import`` named it: the person at the command line
+  (``ssmr --import-controller module:Class``) or a Python caller, never a data file. Names in
+  scenario, batch and log files come here as plain strings, so a file that names
+  ``os:system`` or a module on ``PYTHONPATH`` imports nothing: it gets "unknown controller".
 
 A name defined twice (two plug-ins, or a plug-in shadowing a built-in) raises ``ConfigError``.
 A controller class may declare ``gains_type`` (a frozen dataclass); ``create_controller`` then
@@ -40,6 +43,9 @@ BUILTINS = {
     "coordinated_arc": "ssmr_mj.controllers.coordinated_arc:CoordinatedArc",
 }
 """Built-in controllers: name -> ``module:Class``."""
+
+_allowed_imports: dict[str, type[Controller]] = {}
+"""``module:Class`` paths this process was told to import, with their classes."""
 
 
 @dataclass(frozen=True)
@@ -76,6 +82,25 @@ def _import_target(target: str) -> type[Controller]:
     return obj
 
 
+def allow_import(target: str) -> type[Controller]:
+    """Imports the controller class at ``target`` and lets names resolve to it from now on.
+
+    This is the only way a ``module:Class`` path gets imported; call it only with a path the
+    user chose (``ssmr --import-controller``), never with one read from a file.
+
+    Raises:
+        ConfigError: not ``module:Class``, not importable, or not a ``Controller``.
+    """
+    if target not in _allowed_imports:
+        _allowed_imports[target] = _import_target(target)
+    return _allowed_imports[target]
+
+
+def allowed_imports() -> tuple[str, ...]:
+    """Returns the ``module:Class`` paths ``allow_import`` accepted (for batch workers)."""
+    return tuple(_allowed_imports)
+
+
 def available_controllers() -> dict[str, ControllerEntry]:
     """Returns every registered controller by name (built-ins first, then plug-ins).
 
@@ -100,18 +125,26 @@ def available_controllers() -> dict[str, ControllerEntry]:
 
 
 def get_controller_class(name: str) -> type[Controller]:
-    """Returns the controller class registered as ``name`` (or a ``module:Class`` path).
+    """Returns the controller class registered as ``name`` (or an allowed ``module:Class``).
 
     Raises:
-        ConfigError: unknown name (the message lists the available ones) or import failure.
+        ConfigError: unknown name (the message lists the available ones), a ``module:Class``
+            path that ``allow_import`` was not given, or an import failure.
     """
+    if name in _allowed_imports:
+        return _allowed_imports[name]
     entries = available_controllers()
     if name in entries:
         return entries[name].load()
+    shown = name if len(name) <= 80 else name[:77] + "..."
     if ":" in name:
-        return _import_target(name)
+        raise ConfigError(
+            f"controller {shown!r} is not registered; a module:Class path is imported only "
+            f"when given on the command line: ssmr --import-controller {shown} ..."
+        )
     raise ConfigError(
-        f"unknown controller {name!r}; available: {', '.join(entries)} (or 'module:Class')"
+        f"unknown controller {shown!r}; available: {', '.join(entries)} "
+        "(or a module:Class path given with ssmr --import-controller)"
     )
 
 

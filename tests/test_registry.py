@@ -1,12 +1,15 @@
 import pytest
 from plugin_fixture import write_plugin
 
+from ssmr_mj import registry
 from ssmr_mj.controllers.chassis_arc import ChassisArcGains
 from ssmr_mj.controllers.coordinated_arc import CoordinatedArc
 from ssmr_mj.errors import ConfigError
 from ssmr_mj.registry import (
     BUILTINS,
     DISABLE_PLUGINS_ENV,
+    allow_import,
+    allowed_imports,
     available_controllers,
     create_controller,
     get_controller_class,
@@ -44,13 +47,18 @@ def test_gains_from_nested_dicts_and_errors():
     assert c.gains.chassis.gamma == (0, 0, 1, 0, 1, 0)
 
 
-def test_module_class_path():
-    cls = get_controller_class("ssmr_mj.controllers.kinematic_pid:KinematicPid")
-    assert cls.name == "kinematic_pid"
-    with pytest.raises(ConfigError):
-        get_controller_class("ssmr_mj.controllers.kinematic_pid:Nope")
+def test_module_class_path_resolves_only_once_allowed(monkeypatch):
+    monkeypatch.setattr(registry, "_allowed_imports", {})
+    target = "ssmr_mj.controllers.kinematic_pid:KinematicPid"
+    with pytest.raises(ConfigError, match="--import-controller"):
+        get_controller_class(target)
+    assert allow_import(target).name == "kinematic_pid"
+    assert get_controller_class(target).name == "kinematic_pid"
+    assert allowed_imports() == (target,)
+    with pytest.raises(ConfigError, match="cannot import"):
+        allow_import("ssmr_mj.controllers.kinematic_pid:Nope")
     with pytest.raises(ConfigError, match="not a subclass"):
-        get_controller_class("ssmr_mj.params:RobotParams")
+        allow_import("ssmr_mj.params:RobotParams")
 
 
 def test_entry_point_plugin_is_found_and_can_be_disabled(tmp_path, monkeypatch):

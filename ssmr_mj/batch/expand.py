@@ -35,8 +35,18 @@ class RunTask:
     labels: dict[str, Any] = field(default_factory=dict)
 
     def payload(self) -> dict[str, Any]:
-        """Returns what a worker needs, as plain data (cheap to pickle, for every backend)."""
-        return {"run_id": self.run_id, "scenario": self.scenario.to_dict()}
+        """Returns what a worker needs, as plain data (cheap to pickle, for every backend).
+
+        ``allowed_imports`` carries the ``module:Class`` paths the user allowed on the
+        command line, so a worker process resolves the same controller names as the driver.
+        """
+        from ssmr_mj.registry import allowed_imports
+
+        return {
+            "run_id": self.run_id,
+            "scenario": self.scenario.to_dict(),
+            "allowed_imports": list(allowed_imports()),
+        }
 
 
 def monte_carlo_draw(seed: int, index: int, ranges: dict[str, tuple[float, float]]) -> dict:

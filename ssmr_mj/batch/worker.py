@@ -27,14 +27,17 @@ def run_task(payload: dict[str, Any]) -> dict[str, Any]:
 
     Args:
         payload: ``RunTask.payload()``: ``run_id`` and ``scenario`` (its TOML tables), plus
-            optional ``log_path`` (str) and ``log_rate`` (plotting channels every this many
-            control periods).
+            optional ``log_path`` (str), ``log_rate`` (plotting channels every this many
+            control periods) and ``allowed_imports`` (``module:Class`` paths).
     """
+    from ssmr_mj.registry import allow_import
     from ssmr_mj.scenario import scenario_from_dict
     from ssmr_mj.scenario_logging import scenario_logger
 
     run_id = payload["run_id"]
     try:
+        for target in payload.get("allowed_imports", ()):
+            allow_import(target)  # the driver's user allowed these on its command line
         scenario = scenario_from_dict(payload["scenario"], source=f"run {run_id}")
         if scenario.run_id() != run_id:
             # The worker's code resolves the scenario differently from the driver's (another

@@ -23,7 +23,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "run", help="run one controller on one trajectory", description=__doc__
     )
-    p.add_argument("--controller", default=None, help="registry name or module:Class")
+    p.add_argument(
+        "--controller",
+        default=None,
+        help="registry name (a module:Class path needs ssmr --import-controller)",
+    )
     p.add_argument("--trajectory", default=None, help=f"one of: {', '.join(TRAJECTORIES)}")
     p.add_argument(
         "--scenario", default=None, metavar="NAME|PATH", help="run a scenario (ssmr scenarios)"
