@@ -9,7 +9,7 @@ import sys
 
 from ssmr_mj import __version__
 from ssmr_mj.commands import COMMANDS
-from ssmr_mj.errors import SsmrError
+from ssmr_mj.errors import PhysicsError, SsmrError
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -40,6 +40,11 @@ def main(argv: list[str] | None = None) -> int:
             for target in args.import_controller:
                 allow_import(target)
         return int(args.func(args) or 0)
+    except PhysicsError as error:
+        # A run that diverged is a failed run (1), as in scenario runs and batches, not bad
+        # input (2): see docs/reliability.md.
+        print(f"ssmr {args.command}: run failed: {error}", file=sys.stderr)
+        return 1
     except SsmrError as error:
         print(f"ssmr {args.command}: error: {error}", file=sys.stderr)
         return 2

@@ -53,8 +53,10 @@ from ssmr_mj.events import Event, check_supported, event_from_dict, event_to_dic
 from ssmr_mj.params import RobotParams
 from ssmr_mj.reference_plant import MAX_PHYSICS_TIMESTEP_S
 from ssmr_mj.tomlio import (
+    MAX_DEPTH,
     build_dataclass,
     check_bounds,
+    check_depth,
     check_value,
     dumps,
     field_hints,
@@ -74,6 +76,15 @@ DEFAULT_PHYSICS_TIMESTEP_S = {"mujoco": 0.001, "reference": MAX_PHYSICS_TIMESTEP
 
 START_KINDS = ("trajectory", "rest", "pose")
 """Allowed ``start.kind``."""
+
+MAX_DURATION_S = 3600.0
+"""Longest run, s (360 000 control periods at 10 ms: minutes of wall time on MuJoCo)."""
+
+MAX_NAME_LENGTH = 64
+"""Longest scenario name: it goes into log file names (with a stamp and the controller)."""
+
+NAME_PATTERN = r"[A-Za-z0-9][A-Za-z0-9._+-]*"
+"""A scenario name: safe in a file name on every system, no path separators."""
 
 
 def library_dir() -> Path:
@@ -268,9 +279,16 @@ class TerrainSpec:
 class Scenario:
     """One run, completely: what to drive, where, with which robot, controller and events."""
 
-    name: str = _f("scenario", "a short name (default: the file's stem)")
-    description: str = _f("", "one line for ``ssmr scenarios``")
-    duration_s: float | None = _f(None, "run length, s (default: the trajectory's)", gt=0, le=3600)
+    name: str = _f(
+        "scenario",
+        "a short name (default: the file's stem); letters, digits, . _ + -",
+        pattern=NAME_PATTERN,
+        max_len=MAX_NAME_LENGTH,
+    )
+    description: str = _f("", "one line for ``ssmr scenarios``", max_len=500)
+    duration_s: float | None = _f(
+        None, "run length, s (default: the trajectory's)", gt=0, le=MAX_DURATION_S
+    )
     seed: int = _f(0, "seeds the controller and the encoder noise", ge=0)
     plant: str = _f("mujoco", "mujoco or reference", choices=PLANT_NAMES)
     lookahead_m: float = _f(0.3, "L, offset of the tracked point, m", gt=0.0, le=2.0)
@@ -593,8 +611,11 @@ def _check_consistency(s: Scenario) -> None:
             )
     check_supported(s.events, s.plant)
     duration = s.resolved_duration_s()
-    if duration / s.control_period_s > 10_000_000:
-        raise ConfigError(f"duration_s: {duration:g} s is too many control periods")
+    if duration > MAX_DURATION_S:
+        raise ConfigError(
+            f"duration_s: the trajectory's own length is {duration:g} s; give duration_s "
+            f"<= {MAX_DURATION_S:g}"
+        )
     for i, event in enumerate(s.events):
         if event.t_s > duration:
             raise ConfigError(
@@ -614,9 +635,9 @@ def parse_scenario(text: str, *, source: str = "<string>", name: str | None = No
 
 
 def parse_toml(text: str, source: str) -> dict[str, Any]:
-    """Returns the tables of TOML ``text``; bad TOML is a one-line ConfigError."""
+    """Returns the tables of TOML ``text``; bad or too deeply nested TOML is a ConfigError."""
     try:
-        return tomllib.loads(text)
+        return check_depth(tomllib.loads(text), source)
     except tomllib.TOMLDecodeError as error:
         raise ConfigError(f"{source}: not valid TOML ({str(error).splitlines()[0]})") from None
     except RecursionError:
@@ -624,7 +645,10 @@ def parse_toml(text: str, source: str) -> dict[str, Any]:
 
 
 def read_toml(path: Path) -> dict[str, Any]:
-    """Reads a TOML file; a missing file or bad TOML is a one-line ConfigError."""
+    """Reads a TOML file; a missing, odd (FIFO, huge) or bad file is a one-line ConfigError."""
+    from ssmr_mj.paths import check_input_file
+
+    check_input_file(path, "TOML file")
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as error:
@@ -659,6 +683,8 @@ def split_key_path(path: str) -> list[str | int]:
         pos = match.end()
     if not parts or not isinstance(parts[0], str):
         raise ConfigError(f"{path!r}: malformed key path (expected like a.b[0].c)")
+    if len(parts) > MAX_DEPTH:
+        raise ConfigError(f"{_short(path)}: key path of {len(parts)} parts; at most {MAX_DEPTH}")
     return parts
 
 
@@ -727,9 +753,11 @@ def find_scenario_file(name_or_path: str) -> Path:
     Raises:
         ConfigError: neither a file nor a library name (the message lists the library).
     """
+    from ssmr_mj.paths import check_input_file
+
     path = Path(name_or_path)
-    if path.is_file():
-        return path
+    if path.exists() and not path.is_dir():
+        return check_input_file(path, "scenario file")  # refuses a FIFO or device at once
     candidate = library_dir() / f"{name_or_path}.toml"
     if "/" not in name_or_path and candidate.is_file():
         return candidate

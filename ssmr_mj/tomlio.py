@@ -9,6 +9,8 @@ value against the field's type hint and against the field's ``metadata`` bounds:
 | ``ge``/``gt`` | lower bound (inclusive / exclusive)      |
 | ``le``/``lt`` | upper bound (inclusive / exclusive)      |
 | ``choices``   | tuple of allowed values                  |
+| ``max_len``   | longest string (characters)              |
+| ``pattern``   | regular expression a string must match whole |
 
 Every failure is one ``ConfigError`` line: ``<where>: <what is allowed>, got <value>``, where
 ``where`` is the key path (``events[2].t_s``). ``dumps`` writes nested dicts back as TOML that
@@ -30,6 +32,31 @@ from ssmr_mj.errors import ConfigError
 
 _REPR_LIMIT = 60
 _BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+
+MAX_DEPTH = 16
+"""Deepest nesting of tables and arrays (and parts of a key path) a file may have."""
+
+MAX_STRING_LENGTH = 4096
+"""Longest string value any field takes unless its metadata says less."""
+
+
+def check_depth(data: Any, where: str, limit: int = MAX_DEPTH) -> Any:
+    """Returns ``data`` if its tables and arrays nest at most ``limit`` deep.
+
+    Iterative, so a hostile file cannot reach Python's recursion limit here or later.
+
+    Raises:
+        ConfigError: one line naming ``where`` and the limit.
+    """
+    todo = [(data, 1)]
+    while todo:
+        node, depth = todo.pop()
+        children = node.values() if isinstance(node, Mapping) else node
+        if isinstance(node, Mapping | list | tuple):
+            if depth > limit:
+                raise ConfigError(f"{where}: nested more than {limit} tables or arrays deep")
+            todo.extend((child, depth + 1) for child in children)
+    return data
 
 
 def short_repr(value: object) -> str:
@@ -138,6 +165,10 @@ def check_value(value: Any, hint: Any, where: str) -> Any:
         raise _fail(where, hint, value)
     if hint is str:
         if isinstance(value, str):
+            if len(value) > MAX_STRING_LENGTH:
+                raise ConfigError(
+                    f"{where}: at most {MAX_STRING_LENGTH} characters, got {len(value)}"
+                )
             return value
         raise _fail(where, hint, value)
     if origin is tuple:
@@ -188,6 +219,15 @@ def check_bounds(value: Any, meta: Mapping[str, Any], where: str) -> None:
     if choices is not None and value not in choices:
         allowed = ", ".join(str(c) for c in choices)
         raise ConfigError(f"{where}: must be one of {allowed}, got {short_repr(value)}")
+    if isinstance(value, str):
+        limit = meta.get("max_len", MAX_STRING_LENGTH)
+        if len(value) > limit:
+            raise ConfigError(f"{where}: at most {limit} characters, got {len(value)}")
+        pattern = meta.get("pattern")
+        if pattern is not None and not re.fullmatch(pattern, value):
+            raise ConfigError(
+                f"{where}: must match {pattern} (letters, digits, . _ + -), got {short_repr(value)}"
+            )
     if isinstance(value, int | float) and not isinstance(value, bool):
         ok = (
             ("ge" not in meta or value >= meta["ge"])

@@ -202,6 +202,10 @@ class Lemniscate:
         return _sample(self.center_m[0] + x, self.center_m[1] + y, vx, vy, ax, ay)
 
 
+MAX_SPLINE_WAYPOINTS = 1000
+"""Most waypoints a spline takes: its knots are solved as one dense n x n system."""
+
+
 @dataclass(frozen=True)
 class Spline:
     """Clamped cubic spline through timed waypoints (C2, analytic derivatives).
@@ -230,6 +234,11 @@ class Spline:
 
     def __post_init__(self) -> None:
         """Computes the knot times and the per-segment cubic coefficients."""
+        if len(self.waypoints_m) > MAX_SPLINE_WAYPOINTS:
+            raise ConfigError(
+                f"spline.waypoints_m: at most {MAX_SPLINE_WAYPOINTS} points, "
+                f"got {len(self.waypoints_m)}"
+            )
         pts = np.asarray(self.waypoints_m, dtype=float)
         if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2:
             raise ConfigError("spline.waypoints_m: need at least two (x, y) points")

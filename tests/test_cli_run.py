@@ -64,13 +64,16 @@ def test_run_table_with_preset_and_trajectory_parameter(capsys):
     "argv, fragment",
     [
         (["--controller", "nope", "--trajectory", "s"], "available: kinematic_pid"),
-        (["--controller", "kinematic_pid", "--trajectory", "octagon"], "allowed: s, figure8"),
+        (
+            ["--controller", "kinematic_pid", "--trajectory", "octagon"],
+            "--trajectory: must be one of s, figure8",
+        ),
         (["--controller", "dynamic_arc", "--trajectory", "s", "--gains", "{bad"], "not valid JSON"),
         (["--controller", "kinematic_pid", "--trajectory", "s", "--preset", "paper"], "no chassis"),
         (["--controller", "kinematic_pid", "--trajectory", "s", "--terrain", "iso-c"], "flat"),
         (
             ["--controller", "kinematic_pid", "--trajectory", "s", "--plant", "moon"],
-            "unknown plant",
+            "--plant: must be one of mujoco, reference",
         ),
     ],
 )

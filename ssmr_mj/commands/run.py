@@ -136,6 +136,96 @@ def finite_or_none(value: float) -> float | None:
     return value if math.isfinite(value) else None
 
 
+PLAIN_FLAG_KEYS = {
+    "controller": "controller.name",
+    "trajectory": "trajectory.kind",
+    "traj_param": "trajectory.<field>",
+    "plant": "plant",
+    "terrain": "terrain.preset",
+    "duration": "duration_s",
+    "lookahead": "lookahead_m",
+    "preset": "controller.gains.chassis.preset",
+    "gains": "controller.gains",
+    "start": "start.kind",
+    "friction": "robot.tyre_friction",
+    "assumed_friction": "controller.assumed_friction",
+    "physics_timestep": "physics_timestep_s",
+    "control_period": "control_period_s",
+    "seed": "seed",
+}
+"""Flags of a plain ``ssmr run`` -> the scenario key whose validation (bounds, types) they get."""
+
+
+def scenario_tables(args: argparse.Namespace) -> dict[str, Any]:
+    """Returns the scenario tables a plain ``ssmr run``'s flags mean (``PLAIN_FLAG_KEYS``)."""
+    gains = parse_json_object(args.gains, "--gains")
+    if args.preset is not None:
+        chassis = gains.get("chassis", {})
+        gains = (
+            {**gains, "chassis": {**chassis, "preset": args.preset}}
+            if isinstance(chassis, dict)
+            else gains
+        )
+    controller: dict[str, Any] = {"name": args.controller, "gains": gains}
+    if args.assumed_friction is not None:
+        controller["assumed_friction"] = args.assumed_friction
+    tables: dict[str, Any] = {
+        "name": "command-line",
+        "plant": args.plant,
+        "seed": args.seed,
+        "lookahead_m": args.lookahead,
+        "control_period_s": args.control_period,
+        "trajectory": {"kind": args.trajectory, **trajectory_params(args.traj_param)},
+        "start": {"kind": args.start},
+        "terrain": {} if args.terrain is None else {"preset": args.terrain},
+        "controller": controller,
+    }
+    if args.duration is not None:
+        tables["duration_s"] = args.duration
+    if args.physics_timestep is not None:
+        tables["physics_timestep_s"] = args.physics_timestep
+    if args.friction is not None:
+        tables["robot"] = {"tyre_friction": args.friction}
+    return tables
+
+
+def _flag_for(message: str) -> str:
+    """Returns the message with its leading scenario key path named by the flag that set it."""
+    key = message.split(":", 1)[0]
+    for flag, path in PLAIN_FLAG_KEYS.items():
+        base = path.removesuffix(".<field>")
+        if key == base or key.startswith(base + ".") or key.startswith(base + "["):
+            option = "--" + flag.replace("_", "-")
+            if flag == "traj_param" and key.startswith("trajectory."):
+                return f"{option} {key.removeprefix('trajectory.')}{message[len(key) :]}"
+            if flag == "gains" and key.startswith("controller.gains."):
+                return f"{option} {key.removeprefix('controller.gains.')}{message[len(key) :]}"
+            return f"{option}{message[len(key) :]}"
+    return message
+
+
+def check_plain_flags(args: argparse.Namespace) -> None:
+    """Validates a plain run's flags as the scenario they mean, before anything runs.
+
+    The scenario schema is the one source of every bound and type, so ``--seed -1``,
+    ``--duration inf`` or ``--gains '{"chassis": 5}'`` get the same one-line error as the
+    same value in a scenario file, naming the flag.
+
+    Raises:
+        ConfigError: one line naming the flag and what is allowed.
+    """
+    from ssmr_mj.scenario import scenario_from_dict
+
+    if args.log_rate < 1:
+        raise ConfigError(f"--log-rate: must be >= 1, got {args.log_rate}")
+    if args.preset is not None:
+        controller_gains(args.controller, args.preset, {})  # names --preset if it cannot apply
+    try:
+        scenario_from_dict(scenario_tables(args), source="command line")
+    except ConfigError as error:
+        raise ConfigError(_flag_for(str(error).removeprefix("command line: "))) from None
+
+
 def execute(args: argparse.Namespace) -> tuple[RunResult, dict[str, Any]]:
     """Builds everything from ``args`` and runs; returns the result and its description."""
     trajectory = make_trajectory(args.trajectory, **trajectory_params(args.traj_param))
@@ -212,6 +302,11 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError("--set: only with --scenario")
         if args.controller is None or args.trajectory is None:
             raise ConfigError("--controller and --trajectory are required without --scenario")
+        check_plain_flags(args)
+    if not args.no_log:
+        from ssmr_mj.paths import check_output_dir
+
+        check_output_dir(args.out)
     try:
         previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     except ValueError:  # not the main thread: leave signals alone
