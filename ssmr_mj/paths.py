@@ -35,6 +35,8 @@ def check_output_dir(path: str | os.PathLike[str], flag: str = "--out") -> Path:
     Raises:
         ConfigError: an existing part is a file, or the folder cannot be written.
     """
+    if not str(path).strip():
+        raise ConfigError(f"{flag}: empty path; give a folder")
     target = Path(path)
     probe = target
     while True:

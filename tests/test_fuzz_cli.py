@@ -128,6 +128,15 @@ def scenario_argv(draw):
     return argv
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _inside_the_work_folder():
+    """Default outputs (``--out logs``) land in the scratch folder, not the checkout."""
+    before = os.getcwd()
+    os.chdir(WORK)
+    yield
+    os.chdir(before)
+
+
 CASES = settings(
     max_examples=400,
     deadline=DEADLINE_MS,

@@ -18,7 +18,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Writes the files and lists them."""
     from ssmr_mj.mjcf_export import export_mjcf
+    from ssmr_mj.paths import check_output_dir
 
+    check_output_dir(args.out)
     for path in export_mjcf(args.out):
         print(path)
     return 0

@@ -165,8 +165,12 @@ def _plots(out: Path, plant_name: str, path: str, results: dict[str, RunResult])
 
 def run(args: argparse.Namespace) -> int:
     """Runs every (plant, path, controller) and prints the tables."""
+    from ssmr_mj.paths import check_output_dir
+
+    if not (math.isfinite(args.lookahead) and 0 < args.lookahead <= 2):
+        raise ConfigError(f"--lookahead: must be in (0, 2] m, got {args.lookahead}")
     plants = ("reference", "mujoco") if args.plant == "both" else (args.plant,)
-    out = Path(args.out)
+    out = check_output_dir(args.out)
     out.mkdir(parents=True, exist_ok=True)
     summary: dict[str, Any] = {
         "preset": args.preset,

@@ -14,6 +14,7 @@ import argparse
 import functools
 import json
 import sys
+from pathlib import Path
 from typing import Any
 
 from ssmr_mj.metrics import METRIC_UNITS
@@ -47,11 +48,17 @@ def _finite(value: float) -> float | None:
 
 def run(args: argparse.Namespace) -> int:
     """Runs the asked-for actions; exit code 1 if --verify finds a difference."""
+    from ssmr_mj.paths import check_output_dir
     from ssmr_mj.replay.data import load_run
     from ssmr_mj.replay.metrics import metrics_from_run, same_metrics
 
     # With --json, stdout holds the one JSON object; everything else goes to stderr.
     say = functools.partial(print, file=sys.stderr) if args.json else print
+    # Outputs are checked before the log is read, so a bad one fails at once.
+    if args.plot:
+        check_output_dir(args.plot, "--plot")
+    if args.video:
+        check_output_dir(Path(args.video).parent, "--video")
     run_data = load_run(args.log)
     do_metrics = args.metrics or args.json or not (args.plot or args.video or args.verify)
     notes: list[str] = []
