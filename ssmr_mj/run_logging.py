@@ -487,16 +487,20 @@ def _model_attachments(sim: Any) -> dict[str, bytes | str]:
 def default_log_path(
     controller: str, trajectory: str, out_dir: str | Path = DEFAULT_LOG_DIR
 ) -> Path:
-    """Returns ``out_dir/<YYYYmmdd-HHMMSS>_<controller>_<trajectory>.mcap`` (made unique)."""
+    """Reserves and returns ``out_dir/<YYYYmmdd-HHMMSS>_<controller>_<trajectory>.mcap``.
+
+    The name is taken by creating the (empty) file with ``O_CREAT | O_EXCL``; if it exists,
+    ``-1``, ``-2``, ... are tried, so runs started in the same second each get their own file
+    and no existing file is touched. The run's ``RunLog`` then writes into the reservation.
+
+    Raises:
+        LogFileError: ``out_dir`` cannot be created or written.
+    """
+    from ssmr_mj.mcaplog.files import reserve_unique
+
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
     safe = "".join(ch if ch.isalnum() or ch in "-_" else "-" for ch in f"{controller}_{trajectory}")
-    folder = Path(out_dir)
-    path = folder / f"{stamp}_{safe}.mcap"
-    n = 1
-    while path.exists():
-        n += 1
-        path = folder / f"{stamp}_{safe}-{n}.mcap"
-    return path
+    return reserve_unique(out_dir, f"{stamp}_{safe}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -703,7 +707,8 @@ def open_run_log(
     if plant_kind(plant) == "mujoco":
         files.update(_model_attachments(base_plant(plant)))
     files.update(attachments or {})
-    return RunLog(path, metadata=meta, attachments=files)
+    # replace: a batch rerun writes its run id's log again (default_log_path names are new).
+    return RunLog(path, metadata=meta, attachments=files, replace=True)
 
 
 def log_run(

@@ -427,7 +427,13 @@ def run_scenario_command(
             raise ConfigError(f"--log-rate: must be >= 1, got {log_rate}")
         path = default_log_path(scenario.controller.name, scenario.name, out_dir)
         factory = scenario_logger(path, plot_every=log_rate)
-    outcome = run_scenario(scenario, logger_factory=factory)
+    try:
+        outcome = run_scenario(scenario, logger_factory=factory)
+    finally:
+        if path is not None:  # the run failed before its log opened: drop the reservation
+            from ssmr_mj.mcaplog.files import discard_if_empty
+
+            discard_if_empty(path)
     record = outcome_record(scenario, outcome)
     logged = path is not None and path.exists()
     if as_json:

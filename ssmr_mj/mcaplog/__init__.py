@@ -1,11 +1,11 @@
-"""MCAP run logs: writing (crash-safe), reading into numpy, recovering killed runs.
+"""MCAP run logs: writing (crash-safe, CRC-checked), reading into numpy, recovering killed runs.
 
 See ``docs/logging.md`` for the topics, schemas, units and metadata.
 """
 
-from ssmr_mj.mcaplog.errors import LogFileError, TruncatedLogWarning
+from ssmr_mj.mcaplog.errors import CorruptLogError, LogFileError, TruncatedLogWarning
 from ssmr_mj.mcaplog.reader import LogFile, TopicStats, open_log
-from ssmr_mj.mcaplog.recover import recover
+from ssmr_mj.mcaplog.recover import RecoveryReport, recover, recover_log
 from ssmr_mj.mcaplog.writer import (
     LogLevel,
     RunLogger,
@@ -18,9 +18,11 @@ from ssmr_mj.mcaplog.writer import (
 )
 
 __all__ = [
+    "CorruptLogError",
     "LogFile",
     "LogFileError",
     "LogLevel",
+    "RecoveryReport",
     "RunLogger",
     "TopicStats",
     "Transform",
@@ -29,6 +31,7 @@ __all__ = [
     "environment_metadata",
     "open_log",
     "recover",
+    "recover_log",
     "run_metadata",
     "to_ns",
     "yaw_quat_wxyz",

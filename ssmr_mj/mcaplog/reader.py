@@ -1,8 +1,13 @@
 """``open_log``: a run log's topics, metadata, attachments and numpy time series.
 
-A complete file is read through its index (``mcap.reader.make_reader``); a truncated one (the
-run was killed) is read front to back up to the torn end, with a
-:class:`~ssmr_mj.mcaplog.errors.TruncatedLogWarning` and ``truncated = True``.
+Opening checks the file's integrity first (:func:`ssmr_mj.mcaplog.integrity.verify_log`: its
+CRCs, or its chunks up to a torn end). A complete file is then read through its index
+(``mcap.reader.make_reader``, chunk CRCs checked again); a truncated one (the run was killed)
+front to back up to the torn end, with a :class:`~ssmr_mj.mcaplog.errors.TruncatedLogWarning`
+and ``truncated = True``. A damaged file raises
+:class:`~ssmr_mj.mcaplog.errors.CorruptLogError` (one line naming the damage); whatever a
+library raises while decoding is turned into that error too (:func:`~ssmr_mj.mcaplog.errors.
+decoding`).
 """
 
 from __future__ import annotations
@@ -13,15 +18,17 @@ import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 from mcap.data_stream import ReadDataStream
 from mcap.reader import make_reader
 from mcap.records import Attachment, Channel, Message, MessageIndex, Metadata, Schema
 
-from ssmr_mj.mcaplog.errors import LogFileError, TruncatedLogWarning
-from ssmr_mj.mcaplog.torn import TORN_ERRORS, IntactRecords, check_mcap
+from ssmr_mj.mcaplog.errors import LogFileError, TruncatedLogWarning, decoding
+from ssmr_mj.mcaplog.files import open_for_reading
+from ssmr_mj.mcaplog.integrity import verify_log
+from ssmr_mj.mcaplog.torn import IntactRecords
 
 
 @dataclass(frozen=True)
@@ -94,27 +101,20 @@ class LogFile:
 
     def __init__(self, path: str | os.PathLike[str]) -> None:
         self.path = Path(path)
-        closed = check_mcap(self.path)
-        self.truncated = True
-        self.stop_reason = ""
-        if closed:
-            try:
-                with open(self.path, "rb") as f:
-                    summary = make_reader(f).get_summary()
-                self.truncated = summary is None
-            except TORN_ERRORS as error:
-                self.stop_reason = f"bad summary: {error}"
+        integrity = verify_log(self.path)
+        self.truncated = not integrity.indexed
+        self.stop_reason = integrity.stop_reason
         if self.truncated:
-            records = IntactRecords(self.path)
-            for _ in records:
-                pass
-            self.stop_reason = self.stop_reason or records.stop_reason or "no footer"
             warnings.warn(
                 f"{self.path} is truncated ({self.stop_reason}); reading its complete chunks "
                 "only (`ssmr recover` rewrites it as a valid file)",
                 TruncatedLogWarning,
                 stacklevel=3,
             )
+
+    def _open(self) -> BinaryIO:
+        # Checked again at each read: a regular file, never a FIFO swapped in since.
+        return open_for_reading(self.path)[0]
 
     # -- raw iteration -----------------------------------------------------------------------
 
@@ -123,8 +123,9 @@ class LogFile:
     ) -> Iterator[tuple[Schema | None, Channel, Message]]:
         """Yields (schema, channel, message) in log-time order (file order if truncated)."""
         if not self.truncated:
-            with open(self.path, "rb") as f:
-                yield from make_reader(f).iter_messages(topics=topics, log_time_order=True)
+            with self._open() as f:
+                reader = make_reader(f, validate_crcs=True)
+                yield from reader.iter_messages(topics=topics, log_time_order=True)
             return
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
@@ -140,22 +141,28 @@ class LogFile:
                 yield schemas.get(channel.schema_id), channel, record
 
     def _records(self, kind: type) -> list[Any]:
-        if not self.truncated:
-            with open(self.path, "rb") as f:
-                reader = make_reader(f)
-                return list(
-                    reader.iter_metadata() if kind is Metadata else reader.iter_attachments()
-                )
-        return [record for record in IntactRecords(self.path) if isinstance(record, kind)]
+        with decoding(self.path):
+            if not self.truncated:
+                with self._open() as f:
+                    reader = make_reader(f, validate_crcs=True)
+                    return list(
+                        reader.iter_metadata() if kind is Metadata else reader.iter_attachments()
+                    )
+            return [record for record in IntactRecords(self.path) if isinstance(record, kind)]
 
     # -- what the log holds ------------------------------------------------------------------
 
     def topic_stats(self) -> dict[str, TopicStats]:
         """Returns, per topic, its schema, message count and time span (sorted by topic)."""
+        with decoding(self.path):
+            return self._topic_stats()
+
+    def _topic_stats(self) -> dict[str, TopicStats]:
         if not self.truncated:
-            with open(self.path, "rb") as f:
+            with self._open() as f:
                 summary = make_reader(f).get_summary()
-            assert summary is not None
+            if summary is None:
+                raise LogFileError(f"{self.path}: the summary vanished since the log was opened")
             counts = summary.statistics.channel_message_counts if summary.statistics else {}
             spans = self._spans_from_message_indexes(summary.chunk_indexes)
             out = {}
@@ -189,7 +196,7 @@ class LogFile:
         does not decompress any chunk.
         """
         spans: dict[int, list[int]] = {}
-        with open(self.path, "rb") as f:
+        with self._open() as f:
             stream = ReadDataStream(f)
             for index in chunk_indexes:
                 for channel_id, offset in index.message_index_offsets.items():
@@ -248,8 +255,9 @@ class LogFile:
             raise LogFileError(
                 f"{self.path}: {topic} is {stats[topic].message_encoding!r}, only json is decoded"
             )
-        for _, _, message in self._iter({topic}):
-            yield message.log_time, json.loads(message.data)
+        with decoding(self.path):
+            for _, _, message in self._iter({topic}):
+                yield message.log_time, json.loads(message.data)
 
     def series(self, topic: str, field: str | None = None) -> Any:
         """Returns a topic's fields as numpy arrays, one row per message.
@@ -301,6 +309,7 @@ def open_log(path: str | os.PathLike[str]) -> LogFile:
         The :class:`LogFile`; on a truncated file, a warning is issued and ``truncated`` set.
 
     Raises:
-        LogFileError: missing, unreadable or not an MCAP file.
+        LogFileError: missing, not a regular file, empty, unreadable or not an MCAP file.
+        CorruptLogError: the file is damaged (a failed CRC, a record that does not parse).
     """
     return LogFile(path)

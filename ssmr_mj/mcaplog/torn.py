@@ -1,11 +1,12 @@
 """Reading everything that survives in an MCAP file, up to where a crash tore it.
 
 A killed writer leaves no summary or footer, so ``mcap.reader.make_reader`` (which starts from
-the footer) fails at once. Reading front to back with ``mcap.stream_reader.StreamReader`` --
-what ``NonSeekingReader(f).iter_messages(log_time_order=False)`` does, but also yielding the
-metadata and attachment records -- gives every complete chunk and then raises at the torn
-one (a short read, a bad zstd frame or a CRC mismatch); :class:`IntactRecords` stops there.
-``log_time_order=True`` would sort, hence hold everything until the end, which never comes.
+the footer) fails at once. :class:`IntactRecords` reads front to back instead
+(:func:`ssmr_mj.mcaplog.scan.walk`: lengths bounded by the file, chunks CRC-checked) and stops
+cleanly where the file ends mid-record. Damage is not a tear: a chunk that fails its CRC, or
+a record that does not parse, raises :class:`~ssmr_mj.mcaplog.errors.CorruptLogError`, unless
+``salvage`` (what ``ssmr recover`` uses), which skips it, resumes at the next record that
+verifies and counts what it skipped.
 """
 
 from __future__ import annotations
@@ -17,77 +18,80 @@ from pathlib import Path
 
 from mcap.exceptions import McapError
 from mcap.records import Footer, McapRecord
-from mcap.stream_reader import StreamReader
 
-from ssmr_mj.mcaplog.errors import LogFileError
+from ssmr_mj.mcaplog.errors import CorruptLogError, LogFileError
+from ssmr_mj.mcaplog.files import open_for_reading
+from ssmr_mj.mcaplog.scan import MAGIC, Damage, Source, WalkReport, walk
 
 try:
     from zstandard import ZstdError
 except ImportError:  # pragma: no cover - mcap needs zstandard to read our files anyway
     ZstdError = ValueError  # type: ignore[misc,assignment]
 
-MAGIC = b"\x89MCAP0\r\n"
-"""The 8 bytes an MCAP file starts and (when closed properly) ends with."""
+__all__ = ["MAGIC", "TORN_ERRORS", "IntactRecords", "check_mcap"]
 
-# What a torn or corrupt tail raises inside StreamReader: short reads (EndOfFile is a
-# McapError), garbage lengths (struct.error), bad zstd frames, CRC mismatches (ValueError),
-# garbage strings (UnicodeDecodeError is a ValueError).
 TORN_ERRORS = (McapError, struct.error, ZstdError, ValueError, EOFError)
+"""What mcap raises on a torn or damaged file (short reads, garbage lengths, bad zstd)."""
 
 
 def check_mcap(path: str | os.PathLike[str]) -> bool:
     """Checks that ``path`` is an MCAP file; returns whether it ends with the closing magic.
 
     Raises:
-        LogFileError: missing, a folder, unreadable, or not starting with the MCAP magic.
+        LogFileError: missing, not a regular file (folder, FIFO, device), empty, too large,
+            unreadable, or not starting with the MCAP magic.
     """
     path = Path(path)
-    if not path.exists():
-        raise LogFileError(f"{path}: no such file")
-    if path.is_dir():
-        raise LogFileError(f"{path}: is a folder, not an MCAP file")
-    try:
-        with open(path, "rb") as f:
-            head = f.read(len(MAGIC))
-            size = f.seek(0, os.SEEK_END)
-            f.seek(max(0, size - len(MAGIC)))
-            tail = f.read(len(MAGIC))
-    except OSError as error:
-        raise LogFileError(f"{path}: cannot read: {error.strerror}") from None
+    handle, size = open_for_reading(path)
+    with handle:
+        head = handle.read(len(MAGIC))
+        handle.seek(max(0, size - len(MAGIC)))
+        tail = handle.read(len(MAGIC))
     if head != MAGIC:
-        what = "empty" if size == 0 else "does not start with the MCAP magic"
-        raise LogFileError(f"{path}: not an MCAP file ({what})")
+        raise LogFileError(f"{path}: not an MCAP file (does not start with the MCAP magic)")
     return size >= 2 * len(MAGIC) and tail == MAGIC
 
 
 class IntactRecords:
     """Iterates the records of an MCAP file front to back, stopping cleanly at a torn end.
 
-    Chunks are opened and their schemas, channels and messages yielded in file order (chunks
-    are CRC-checked, so a torn chunk yields nothing). After the iteration, :attr:`complete`
-    says whether the footer was reached and :attr:`stop_reason` why it stopped early.
+    Chunks are opened and their schemas, channels and messages yielded in file order (a chunk
+    is yielded whole or not at all). After the iteration, :attr:`complete` says whether the
+    footer was reached, :attr:`stop_reason` why it stopped early and :attr:`report` what was
+    found and skipped.
 
     Args:
         path: the MCAP file (checked with :func:`check_mcap` first).
+        salvage: skip damaged records (counted in ``report``) instead of raising.
+
+    Raises:
+        CorruptLogError: while iterating, a damaged record (not with ``salvage``).
     """
 
-    def __init__(self, path: str | os.PathLike[str]) -> None:
+    def __init__(self, path: str | os.PathLike[str], *, salvage: bool = False) -> None:
         self.path = Path(path)
         check_mcap(self.path)
+        self.salvage = salvage
         self.complete = False
         self.stop_reason = ""
+        self.report = WalkReport()
 
     def __iter__(self) -> Iterator[McapRecord]:
-        with open(self.path, "rb") as f:
-            records = StreamReader(f, validate_crcs=True).records
-            while True:
-                try:
-                    record = next(records)
-                except StopIteration:
-                    return
-                except TORN_ERRORS as error:
-                    self.stop_reason = f"{type(error).__name__}: {error}".rstrip(": ")
-                    return
-                if isinstance(record, Footer):
-                    self.complete = True
-                yield record
+        return self.records()
+
+    def records(self, *, chunks: bool = True) -> Iterator[McapRecord]:
+        """Yields the records (``chunks=False``: skips the chunks, for the summary only)."""
+        self.report = WalkReport()
+        handle, size = open_for_reading(self.path)
+        with handle:
+            src = Source(handle, size)
+            if src.read(0, len(MAGIC)) != MAGIC:  # replaced since it was checked
+                raise LogFileError(f"{self.path}: not an MCAP file")
+            try:
+                for record in walk(src, self.report, salvage=self.salvage, chunks=chunks):
+                    if isinstance(record, Footer):
+                        self.complete = True
+                    yield record
+            except Damage as damage:
+                raise CorruptLogError(self.path, damage.problem, damage.offset) from None
+        self.stop_reason = self.report.stop_reason

@@ -11,6 +11,10 @@ SIGKILLed run therefore leaves every complete chunk on disk, and :func:`~ssmr_mj
 turns it into a valid file. The schemas and channels travel in the first chunk, which is
 flushed as soon as the logger opens. No ``fsync``: that protects against power loss, not
 process death, and costs milliseconds.
+
+Integrity: every chunk carries the CRC of its uncompressed records, attachments and the
+summary carry theirs, and the DataEnd record the CRC of the whole data section, so the readers
+detect any changed byte of a closed file (``ssmr_mj.mcaplog.integrity``).
 """
 
 from __future__ import annotations
@@ -35,7 +39,7 @@ from mcap.writer import CompressionType, Writer
 
 import ssmr_mj
 from ssmr_mj.errors import ConfigError, PhysicsError
-from ssmr_mj.mcaplog import encoding, fastpath, jsonsafe, scene, schemas
+from ssmr_mj.mcaplog import encoding, fastpath, files, jsonsafe, scene, schemas
 from ssmr_mj.mcaplog.errors import LogFileError
 from ssmr_mj.observation import Observation
 
@@ -191,8 +195,13 @@ class RunLogger:
     or :meth:`mark_diverged`), or ``failed: Type: message`` for any other exception, which then
     propagates.
 
+    The file is created with ``O_CREAT | O_EXCL`` and locked (``flock``) until :meth:`close`:
+    an existing file that holds data is never overwritten (unless ``replace``) and a second
+    writer of the same file is refused. An existing *empty* file is taken over: that is how
+    ``ssmr_mj.run_logging.default_log_path`` reserves a unique name.
+
     Args:
-        path: the ``.mcap`` file to write (its folder must exist; an existing file is replaced).
+        path: the ``.mcap`` file to write (its folder must exist).
         metadata: the run description (see :func:`run_metadata`); string keys and values. The
             environment (:data:`ENVIRONMENT_KEYS`) is added; a key given here wins.
         attachments: files to embed, name -> content (``robot.xml``: the compiled MJCF,
@@ -200,10 +209,13 @@ class RunLogger:
         chunk_size: uncompressed bytes after which a chunk is compressed and written.
         flush_every_s: wall-clock seconds after which the open chunk is written anyway, so a
             killed run loses at most this much (or ``chunk_size``) of its end.
+        replace: put a new file in place of an existing one with data (renamed over it:
+            readers of the old file are not disturbed); a batch rerun of a run id does.
 
     Raises:
         ConfigError: a metadata or attachment entry is not a string (or bytes).
-        LogFileError: the file cannot be created.
+        LogFileError: the file exists with data (and not ``replace``), another process is
+            writing it, it is not a regular file, or it cannot be created.
     """
 
     def __init__(
@@ -214,6 +226,7 @@ class RunLogger:
         attachments: Mapping[str, bytes | str] | None = None,
         chunk_size: int = 512 * 1024,
         flush_every_s: float = 1.0,
+        replace: bool = False,
     ) -> None:
         self.path = Path(path)
         for key, value in metadata.items():
@@ -234,11 +247,15 @@ class RunLogger:
                 f"RunLogger: chunk_size ({chunk_size}) and flush_every_s ({flush_every_s}) "
                 "must be positive"
             )
-        try:
-            self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
-        except OSError as error:
-            raise LogFileError(f"{self.path}: cannot create the log: {error.strerror}") from None
-        self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        # Exclusive create and a lock held until close(): never two writers in one file.
+        self._file = files.create_exclusive(self.path, replace=replace)
+        self._writer = Writer(
+            self._file,
+            chunk_size=chunk_size,
+            compression=CompressionType.ZSTD,
+            enable_crcs=True,  # chunk and summary CRCs
+            enable_data_crcs=True,  # and one over the whole data section (DataEnd)
+        )
         self._writer.start(profile="", library=f"ssmr-mj/{ssmr_mj.__version__}")
         self._append = fastpath.MessageAppender(self._writer, chunk_size).add
         self._flush_every_s = float(flush_every_s)

@@ -29,7 +29,7 @@ import numpy as np
 
 from ssmr_mj.errors import ConfigError
 from ssmr_mj.mcaplog import LogFile, TruncatedLogWarning, open_log
-from ssmr_mj.mcaplog.errors import LogFileError
+from ssmr_mj.mcaplog.errors import LogFileError, decoding
 from ssmr_mj.params import RobotParams
 from ssmr_mj.replay.fastread import read_topics
 from ssmr_mj.run_logging import REPLAY_FIELDS, REPLAY_WIDTH, SETTINGS_ATTACHMENT
@@ -153,33 +153,40 @@ def load_run(path: str | os.PathLike[str]) -> RunData:
 
     Raises:
         LogFileError: not an MCAP file, or it has none of the exact per-period channels.
+        CorruptLogError: the file is damaged, or its content does not decode.
     """
     path = Path(path)
     read = read_topics(path, (REPLAY_TOPIC, "/metrics"))
     if REPLAY_TOPIC not in read.topics:
         raise LogFileError(f"{path}: not a run log of ssmr_mj.run_logging (no {REPLAY_TOPIC})")
     topics = read.topics
-    columns = _columns(topics[REPLAY_TOPIC].messages)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncatedLogWarning)
         log = open_log(path)
-    attachments = log.attachments()
-    settings = (
-        json.loads(attachments[SETTINGS_ATTACHMENT]) if SETTINGS_ATTACHMENT in attachments else {}
-    )
-    metrics_topic = topics.get("/metrics")
-    recorded = None
-    if metrics_topic is not None and metrics_topic.messages:
-        recorded = {
-            k: float("nan") if v is None else float(v)
-            for k, v in metrics_topic.messages[-1].items()
-        }
+    # The bytes passed their CRCs; what is left to fail is a log whose content is not what
+    # this module wrote (another writer, another format version): one line, not a traceback.
+    with decoding(path):
+        columns = _columns(topics[REPLAY_TOPIC].messages)
+        attachments = log.attachments()
+        settings = (
+            json.loads(attachments[SETTINGS_ATTACHMENT])
+            if SETTINGS_ATTACHMENT in attachments
+            else {}
+        )
+        metrics_topic = topics.get("/metrics")
+        recorded = None
+        if metrics_topic is not None and metrics_topic.messages:
+            recorded = {
+                k: float("nan") if v is None else float(v)
+                for k, v in metrics_topic.messages[-1].items()
+            }
+        metadata = log.metadata()
     return RunData(
         path=path,
         truncated=read.truncated,
         stop_reason=read.stop_reason,
         settings=settings,
-        metadata=log.metadata(),
+        metadata=metadata,
         recorded_metrics=recorded,
         _log=log,
         **columns,

@@ -6,7 +6,8 @@ messages in 126,000) that way takes longer than the 50x-faster-than-simulating g
 Here each chunk is decompressed once, the per-chunk message indexes (written uncompressed
 after each chunk) give the wanted messages' offsets, their JSON bodies are joined into one
 array and decoded with a single ``json.loads``. A truncated file (no summary) is read front to
-back with ``ssmr_mj.mcaplog.torn.IntactRecords`` up to its torn end.
+back with ``ssmr_mj.mcaplog.torn.IntactRecords`` up to its torn end. A damaged file raises
+``CorruptLogError`` (one line); any library error while decoding becomes that error too.
 """
 
 from __future__ import annotations
@@ -20,13 +21,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from mcap.opcode import Opcode
 from mcap.reader import make_reader
 from mcap.records import Channel, Message
 
-from ssmr_mj.mcaplog.errors import LogFileError
-from ssmr_mj.mcaplog.torn import TORN_ERRORS, IntactRecords, check_mcap
+from ssmr_mj.mcaplog.errors import CorruptLogError, decoding
+from ssmr_mj.mcaplog.files import open_for_reading
+from ssmr_mj.mcaplog.integrity import verify_log
+from ssmr_mj.mcaplog.scan import Damage, Source, chunk_bytes, read_raw
+from ssmr_mj.mcaplog.torn import IntactRecords
 
-_CHUNK_HEAD = struct.Struct("<BQQQQI")  # opcode, length, start, end, uncompressed size, crc
 _MESSAGE_HEAD = 1 + 8 + 2 + 4 + 8 + 8  # opcode, length, channel, sequence, log and publish time
 
 
@@ -58,29 +62,32 @@ class TopicsRead:
     stop_reason: str = ""
 
 
-def _decompress(compression: str, data: bytes, size: int) -> bytes:
-    if compression == "":
-        return data
-    if compression == "zstd":
-        import zstandard
+def _joined(buffer: bytes, offsets: np.ndarray, channel_id: int, times: np.ndarray) -> list[bytes]:
+    """Returns the data of the message records starting at ``offsets`` in ``buffer``.
 
-        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
-    if compression == "lz4":
-        import lz4.frame  # type: ignore[import-not-found]
-
-        return lz4.frame.decompress(data)
-    raise LogFileError(f"unsupported chunk compression {compression!r}")
-
-
-def _joined(buffer: bytes, offsets: np.ndarray) -> list[bytes]:
-    """Returns the data of the message records starting at ``offsets`` in ``buffer``."""
+    Each offset must point at a message record of ``channel_id`` with the indexed log time
+    (the message index is not CRC-protected); otherwise :class:`Damage` is raised.
+    """
     if offsets.size == 0:
         return []
     raw = np.frombuffer(buffer, dtype=np.uint8)
-    lengths = raw[(offsets + 1)[:, None] + np.arange(8)].copy().view("<u8").ravel()
+    if offsets.min() < 0 or offsets.max() > len(buffer) - _MESSAGE_HEAD:
+        raise Damage(-1, "a message index points outside its chunk")
+    heads = raw[offsets[:, None] + np.arange(_MESSAGE_HEAD)]
+    lengths = heads[:, 1:9].copy().view("<u8").ravel()
+    channels = heads[:, 9:11].copy().view("<u2").ravel()
+    log_times = heads[:, 15:23].copy().view("<u8").ravel()
+    ends = offsets + 9 + lengths.astype(np.int64)
+    if (
+        np.any(heads[:, 0] != Opcode.MESSAGE)
+        or np.any(channels != channel_id)
+        or np.any(log_times != times)
+        or np.any(lengths < _MESSAGE_HEAD - 9)
+        or np.any(ends > len(buffer))
+    ):
+        raise Damage(-1, f"the message index of channel {channel_id} does not match its chunk")
     starts = (offsets + _MESSAGE_HEAD).tolist()
-    ends = (offsets + 9 + lengths.astype(np.int64)).tolist()
-    return [buffer[s:e] for s, e in zip(starts, ends, strict=True)]
+    return [buffer[s:e] for s, e in zip(starts, ends.tolist(), strict=True)]
 
 
 def _decode(times: list[int], bodies: list[bytes]) -> TopicData:
@@ -94,13 +101,12 @@ def _decode(times: list[int], bodies: list[bytes]) -> TopicData:
 
 
 def _read_indexed(path: Path, topics: set[str]) -> dict[str, TopicData] | None:
-    with open(path, "rb") as f:
-        try:
-            summary = make_reader(f).get_summary()
-        except TORN_ERRORS:
-            return None
+    handle, size = open_for_reading(path)
+    with handle:
+        summary = make_reader(handle).get_summary()
         if summary is None:
             return None
+        src = Source(handle, size)
         wanted = {cid: ch.topic for cid, ch in summary.channels.items() if ch.topic in topics}
         times: dict[int, list[int]] = {cid: [] for cid in wanted}
         bodies: dict[int, list[bytes]] = {cid: [] for cid in wanted}
@@ -108,27 +114,26 @@ def _read_indexed(path: Path, topics: set[str]) -> dict[str, TopicData] | None:
             ids = [cid for cid in index.message_index_offsets if cid in wanted]
             if not ids:
                 continue
-            f.seek(index.chunk_start_offset)
-            record = f.read(index.chunk_length)
-            pos = _CHUNK_HEAD.size
-            (name_len,) = struct.unpack_from("<I", record, pos)
-            compression = record[pos + 4 : pos + 4 + name_len].decode()
-            pos += 4 + name_len
-            (records_len,) = struct.unpack_from("<Q", record, pos)
-            pos += 8
-            buffer = _decompress(
-                compression, record[pos : pos + records_len], index.uncompressed_size
-            )
+            chunk = read_raw(src, index.chunk_start_offset, size)
+            if chunk.opcode != Opcode.CHUNK:
+                raise Damage(chunk.offset, f"no chunk at offset {chunk.offset}, as indexed")
+            buffer = chunk_bytes(chunk)  # decompressed to its stated size, CRC-checked
             for cid in ids:
-                # Message index record: opcode u8, length u64, channel u16, array length u32,
-                # then (log_time u64, offset u64) pairs.
-                f.seek(index.message_index_offsets[cid] + 1)
-                (length,) = struct.unpack("<Q", f.read(8))
-                body = f.read(length)
+                # Message index record: channel u16, array length u32, then
+                # (log_time u64, offset u64) pairs.
+                record = read_raw(src, index.message_index_offsets[cid], size)
+                body = record.body
+                if record.opcode != Opcode.MESSAGE_INDEX or len(body) < 6:
+                    raise Damage(record.offset, f"no message index at offset {record.offset}")
                 (count,) = struct.unpack_from("<I", body, 2)
+                if count % 16 or 6 + count > len(body):
+                    raise Damage(
+                        record.offset, f"message index at offset {record.offset} is damaged"
+                    )
                 pairs = np.frombuffer(body, dtype="<u8", count=count // 8, offset=6).reshape(-1, 2)
+                where = pairs[:, 1].astype(np.int64)
                 times[cid] += pairs[:, 0].tolist()
-                bodies[cid] += _joined(buffer, pairs[:, 1].astype(np.int64))
+                bodies[cid] += _joined(buffer, where, cid, pairs[:, 0])
     return {wanted[cid]: _decode(times[cid], bodies[cid]) for cid in wanted}
 
 
@@ -152,6 +157,9 @@ def _read_stream(path: Path, topics: set[str]) -> tuple[dict[str, TopicData], st
 def read_topics(path: str | os.PathLike[str], topics: Iterable[str]) -> TopicsRead:
     """Reads and decodes every message of ``topics``.
 
+    The file's integrity is checked first (``ssmr_mj.mcaplog.integrity.verify_log``); every
+    chunk read is CRC-checked again and every message index entry matched to its record.
+
     Args:
         path: an ``.mcap`` run log (complete or truncated).
         topics: the topics to read; ones the log does not have are left out of the result.
@@ -160,13 +168,19 @@ def read_topics(path: str | os.PathLike[str], topics: Iterable[str]) -> TopicsRe
         The decoded topics and whether the file was truncated.
 
     Raises:
-        LogFileError: missing or not an MCAP file.
+        LogFileError: missing, not a regular file, empty or not an MCAP file.
+        CorruptLogError: the file is damaged (one line naming the damaged record).
     """
     path = Path(path)
     wanted = set(topics)
-    if check_mcap(path):
-        found = _read_indexed(path, wanted)
-        if found is not None:
-            return TopicsRead(found, truncated=False)
-    found, reason = _read_stream(path, wanted)
-    return TopicsRead(found, truncated=True, stop_reason=reason)
+    integrity = verify_log(path, walk_truncated=False)
+    with decoding(path):
+        try:
+            if integrity.indexed:
+                found = _read_indexed(path, wanted)
+                if found is not None:
+                    return TopicsRead(found, truncated=False)
+            found, reason = _read_stream(path, wanted)
+        except Damage as damage:
+            raise CorruptLogError(path, damage.problem, damage.offset) from None
+    return TopicsRead(found, truncated=True, stop_reason=integrity.stop_reason or reason)
