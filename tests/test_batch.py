@@ -17,6 +17,7 @@ from ssmr_mj.batch.expand import monte_carlo_draw
 from ssmr_mj.cli import main
 from ssmr_mj.controller import Controller
 from ssmr_mj.errors import ConfigError
+from ssmr_mj.registry import allow_import
 from ssmr_mj.scenario import UNCERTAIN_PARAMETERS
 from ssmr_mj.scenario_run import is_run_complete, read_record, record_path
 
@@ -62,6 +63,13 @@ class KillerController(Controller):
         if t > 0.2:
             os.kill(os.getpid(), signal.SIGKILL)
         return np.zeros(4)
+
+
+@pytest.fixture(autouse=True)
+def _allow_test_controllers():
+    # module:Class names resolve only once allowed (ssmr --import-controller in a shell).
+    for name in ("ExplodingController", "NanTorqueController", "KillerController"):
+        allow_import(f"test_batch:{name}")
 
 
 SMALL = """

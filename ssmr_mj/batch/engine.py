@@ -17,6 +17,8 @@ runs ``ssmr_mj.scenario_run.is_run_complete`` accepts (record and log both final
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
+import os
 import sys
 import time
 from collections.abc import Callable
@@ -29,16 +31,19 @@ from typing import Any
 import ssmr_mj
 from ssmr_mj.batch.executors import (
     InlineExecutor,
-    default_workers,
+    check_backend,
     make_executor,
-    process_context,
+    pool_size,
+    process_pool,
+    stop_executor,
     warm_up_process_pool,
 )
 from ssmr_mj.batch.expand import RunTask, expand_batch
+from ssmr_mj.batch.outdir import check_out_dir, claim_out_dir
 from ssmr_mj.batch.outputs import write_csv, write_manifest, write_markdown, write_plots
+from ssmr_mj.batch.signals import BatchInterrupted, termination_signals
 from ssmr_mj.batch.spec import BatchSpec
 from ssmr_mj.batch.worker import run_task
-from ssmr_mj.errors import ConfigError
 from ssmr_mj.scenario_run import (
     STATUS_FAILED,
     is_run_complete,
@@ -104,41 +109,113 @@ def run_batch(
 ) -> BatchReport:
     """Runs every run of ``batch`` and writes the outputs to ``out_dir``.
 
+    Everything is checked before anything is created: the backend and ``workers``, the run
+    count (``MAX_RUNS``), every run's scenario, and ``out_dir`` (``check_out_dir``). The folder
+    is then locked for the whole batch (``claim_out_dir``). SIGTERM, SIGINT and SIGHUP stop the
+    pool, mark the manifest ``interrupted`` (with every run that finished) and raise
+    ``BatchInterrupted``.
+
     Args:
         batch: the parsed batch file.
         out_dir: output folder (created).
         backend: inline, process or ray (``ssmr_mj.batch.executors``).
-        workers: worker processes / local Ray CPUs; None: the CPUs of this machine.
+        workers: worker processes / local Ray CPUs, 1..``max_workers()``; None: the CPUs
+            this process may use. A process pool has at most one worker per run.
         address: Ray cluster address (ray only); None: a local cluster for this batch.
         resume: skip complete runs (``is_run_complete``: record and log final).
-        force: rerun everything even if ``out_dir`` holds results.
+        force: rerun everything even if ``out_dir`` holds results, another batch's included.
         progress: show a progress bar; None: only when stderr is a terminal.
         on_record: called with each new record as it is written (tests, custom reporting).
 
     Raises:
-        ConfigError: ``out_dir`` already holds results and neither ``resume`` nor ``force``;
-            a bad backend setting.
+        ConfigError: a bad backend setting or worker count; too many runs; a bad run; an
+            ``out_dir`` that holds results (neither ``resume`` nor ``force``), another batch
+            (not ``force``), or is in use by a batch running now.
+        BatchInterrupted: a termination signal arrived (the manifest says ``interrupted``).
     """
-    start = time.perf_counter()
-    out = Path(out_dir)
-    if backend == "process" and (workers or default_workers()) > 1:
-        warm_up_process_pool()
-    tasks = expand_batch(batch)
-    existing = sorted((out / "runs").glob("*.json")) if (out / "runs").is_dir() else []
-    if existing and not (resume or force):
-        raise ConfigError(
-            f"--out {out}: holds {len(existing)} run records of an earlier batch; "
-            "--resume continues it, --force reruns every run"
+    with termination_signals():
+        return _run_batch(
+            batch,
+            out=Path(out_dir),
+            backend=backend,
+            workers=workers,
+            address=address,
+            resume=resume,
+            force=force,
+            progress=progress,
+            on_record=on_record,
         )
+
+
+def _run_batch(
+    batch: BatchSpec,
+    *,
+    out: Path,
+    backend: str,
+    workers: int | None,
+    address: str | None,
+    resume: bool,
+    force: bool,
+    progress: bool | None,
+    on_record: Callable[[RunTask, dict[str, Any]], None] | None,
+) -> BatchReport:
+    start = time.perf_counter()
+    n_workers = check_backend(backend, workers, address)
+    if backend == "process" and n_workers > 1:
+        warm_up_process_pool()  # imports in the forkserver while the batch expands
+    tasks = expand_batch(batch)
+    check_out_dir(out, batch, resume=resume, force=force)
+    with claim_out_dir(out, batch) as claim, contextlib.ExitStack() as pool:
+        # Again under the lock: a batch may have ended or begun here since the first check.
+        check_out_dir(out, batch, resume=resume, force=force, check_lock=False)
+        todo = [t for t in tasks if force or not (resume and is_run_complete(out, t.run_id))]
+        # Longest first (stable), so that a long run does not start last and hold up the end.
+        todo.sort(key=estimated_cost_s, reverse=True)
+        executor = None
+        if todo:  # a Ray cluster that cannot be reached is refused here, before any write
+            executor = pool.enter_context(
+                make_executor(backend, workers=n_workers, address=address, runs=len(todo))
+            )
+        claim.committed = True
+        return _execute(
+            batch,
+            out,
+            tasks,
+            todo,
+            executor,
+            pool,
+            backend=backend,
+            workers=pool_size(backend, n_workers, len(todo)),
+            address=address,
+            resume=resume,
+            progress=progress,
+            on_record=on_record,
+            start=start,
+        )
+
+
+def _execute(
+    batch: BatchSpec,
+    out: Path,
+    tasks: list[RunTask],
+    todo: list[RunTask],
+    executor: concurrent.futures.Executor | None,
+    pool: contextlib.ExitStack,
+    *,
+    backend: str,
+    workers: int,
+    address: str | None,
+    resume: bool,
+    progress: bool | None,
+    on_record: Callable[[RunTask, dict[str, Any]], None] | None,
+    start: float,
+) -> BatchReport:
+    """Runs ``todo`` on ``executor`` in the claimed ``out`` and writes the outputs."""
     (out / "runs").mkdir(parents=True, exist_ok=True)
     (out / "logs").mkdir(parents=True, exist_ok=True)
-    todo = [t for t in tasks if force or not (resume and is_run_complete(out, t.run_id))]
-    # Longest first (stable), so that a long run does not start last and hold up the end.
-    todo.sort(key=estimated_cost_s, reverse=True)
     todo_ids = {t.run_id for t in todo}
     report = BatchReport(out_dir=out, tasks=tasks, records=[])
     report.skipped = [t.run_id for t in tasks if t.run_id not in todo_ids]
-    n_workers = workers or default_workers()
     manifest: dict[str, Any] = {
         "batch": batch.name,
         "description": batch.description,
@@ -146,9 +223,10 @@ def run_batch(
         "file_sha256": batch.text_sha256,
         "ssmr_mj_version": ssmr_mj.__version__,
         "backend": backend,
-        "workers": n_workers,
+        "workers": workers,
         "address": address,
         "resume": resume,
+        "pid": os.getpid(),
         "started_utc": _now(),
         "status": "running",
         "runs": [_manifest_entry(out, t, None, t.run_id in todo_ids) for t in tasks],
@@ -172,34 +250,38 @@ def run_batch(
             on_record(task, record)
 
     try:
-        broken = _run_all(todo, out, backend, workers, address, finish)
+        broken = _run_all(todo, out, executor, finish)
         for task in broken:  # a worker process died: run each alone, so only its own fails
             finish(task, _run_isolated(task, out))
-    except BaseException:
+        pool.close()  # the pool is done: its workers exit before the outputs are written
         bar.close()
-        manifest.update(status="interrupted", finished_utc=_now())
-        _fill_manifest(manifest, out, tasks)
-        write_manifest(out / "manifest.json", manifest)
+        report.records = [
+            read_record(out, t.run_id) or _failed(t, "no record was written") for t in tasks
+        ]
+        report.counts = _count(report.records)
+        report.files = _write_outputs(out, batch, tasks, report.records)
+    except BaseException as error:
+        bar.close()
+        # The pool is already stopped (_run_all, _run_isolated): say what finished.
+        interrupted = isinstance(error, KeyboardInterrupt | SystemExit)
+        manifest.update(
+            status="interrupted" if interrupted else "failed",
+            finished_utc=_now(),
+            wall_s=time.perf_counter() - start,
+            ran_this_time=len(report.ran),
+            skipped=len(report.skipped),
+        )
+        if isinstance(error, BatchInterrupted):
+            manifest["signal"] = error.name
+        elif not interrupted:
+            manifest["error"] = f"{type(error).__name__}: {error}".splitlines()[0]
+        with contextlib.suppress(Exception):  # e.g. a full disk: keep the original error
+            _fill_manifest(manifest, out, tasks)
+            manifest["counts"] = _count(
+                [e for e in manifest["runs"] if e["status"] is not None], key="status"
+            )
+            write_manifest(out / "manifest.json", manifest)
         raise
-    bar.close()
-
-    for task in tasks:
-        record = read_record(out, task.run_id) or _failed(task, "no record was written")
-        report.records.append(record)
-    report.counts = {}
-    for record in report.records:
-        status = record.get("status", STATUS_FAILED)
-        report.counts[status] = report.counts.get(status, 0) + 1
-    labels = [t.labels for t in tasks]
-    files = {
-        "manifest": out / "manifest.json",
-        "csv": out / "results.csv",
-        "markdown": out / "results.md",
-    }
-    write_csv(files["csv"], report.records, labels)
-    write_markdown(files["markdown"], report.records, labels, title=f"Batch {batch.name}")
-    files["plots"] = write_plots(out / "plots", report.records, labels)
-    report.files = files
     report.wall_s = time.perf_counter() - start
     manifest.update(
         status="finished",
@@ -211,12 +293,35 @@ def run_batch(
         outputs={
             "csv": "results.csv",
             "markdown": "results.md",
-            "plots": [str(p.relative_to(out)) for p in files["plots"]],
+            "plots": [str(p.relative_to(out)) for p in report.files["plots"]],
         },
     )
     _fill_manifest(manifest, out, tasks)
-    write_manifest(files["manifest"], manifest)
+    write_manifest(report.files["manifest"], manifest)
     return report
+
+
+def _count(items: list[dict[str, Any]], key: str = "status") -> dict[str, int]:
+    counts: dict[str, int] = {}
+    for item in items:
+        status = item.get(key) or STATUS_FAILED
+        counts[status] = counts.get(status, 0) + 1
+    return counts
+
+
+def _write_outputs(
+    out: Path, batch: BatchSpec, tasks: list[RunTask], records: list[dict[str, Any]]
+) -> dict[str, Any]:
+    labels = [t.labels for t in tasks]
+    files: dict[str, Any] = {
+        "manifest": out / "manifest.json",
+        "csv": out / "results.csv",
+        "markdown": out / "results.md",
+    }
+    write_csv(files["csv"], records, labels)
+    write_markdown(files["markdown"], records, labels, title=f"Batch {batch.name}")
+    files["plots"] = write_plots(out / "plots", records, labels)
+    return files
 
 
 PLANT_COST_PER_SIM_S = {"mujoco": 0.05, "reference": 0.12}
@@ -262,17 +367,21 @@ def task_payload(task: RunTask, out: Path) -> dict[str, Any]:
 def _run_all(
     todo: list[RunTask],
     out: Path,
-    backend: str,
-    workers: int | None,
-    address: str | None,
+    executor: concurrent.futures.Executor | None,
     finish: Callable[[RunTask, dict[str, Any]], None],
 ) -> list[RunTask]:
-    """Runs ``todo`` on the backend; returns the tasks lost to a dead worker process."""
+    """Runs ``todo`` on ``executor``; returns the tasks lost to a dead worker process.
+
+    On any exception (an interrupt) the executor is stopped first (``stop_executor``), then
+    the runs that had finished by then are recorded too, then it propagates.
+    """
     broken: list[RunTask] = []
-    if not todo:
+    if not todo or executor is None:
         return broken
+    collected: set[str] = set()
 
     def collect(task: RunTask, future: concurrent.futures.Future) -> None:
+        collected.add(task.run_id)
         try:
             record = future.result()
         except BrokenProcessPool:
@@ -282,24 +391,39 @@ def _run_all(
             record = _failed(task, f"{type(error).__name__}: {error}".splitlines()[0])
         finish(task, record)
 
-    with make_executor(backend, workers=workers, address=address) as executor:
+    futures: dict[concurrent.futures.Future, RunTask] = {}
+    try:
         if isinstance(executor, InlineExecutor):
             # submit() runs the task: record each one before starting the next.
             for task in todo:
                 collect(task, executor.submit(run_task, task_payload(task, out)))
             return broken
-        futures = {executor.submit(run_task, task_payload(t, out)): t for t in todo}
+        for task in todo:
+            futures[executor.submit(run_task, task_payload(task, out))] = task
         for future in concurrent.futures.as_completed(futures):
             collect(futures[future], future)
+    except BaseException:
+        stop_executor(executor)
+        for future, task in futures.items():
+            if task.run_id not in collected and _has_result(future):
+                finish(task, future.result())
+        raise
     return broken
+
+
+def _has_result(future: concurrent.futures.Future) -> bool:
+    return future.done() and not future.cancelled() and future.exception() is None
 
 
 def _run_isolated(task: RunTask, out: Path) -> dict[str, Any]:
     """Runs one task in a fresh single-worker pool; a crash there fails only this run."""
-    pool = concurrent.futures.ProcessPoolExecutor(max_workers=1, mp_context=process_context())
+    pool = process_pool(1)
     try:
         return pool.submit(run_task, task_payload(task, out)).result()
     except BrokenProcessPool:
         return _failed(task, "the worker process died (a crash in native code?)")
+    except BaseException:
+        stop_executor(pool)
+        raise
     finally:
         pool.shutdown(wait=True)

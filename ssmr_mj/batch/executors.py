@@ -8,18 +8,23 @@
 
 The process pool starts its workers from a forkserver that has already imported the project
 (``set_forkserver_preload``), so a worker costs a fork, not a fresh interpreter, and no thread
-of this process is ever forked.
+of this process is ever forked. It has at most as many workers as runs, and each worker ends by
+itself if this process dies (``ssmr_mj.batch.lifeline``). ``stop_executor`` ends a pool at once
+(an interrupted batch): queued runs are cancelled and the workers in flight terminated.
 """
 
 from __future__ import annotations
 
 import concurrent.futures
 import contextlib
+import importlib.util
 import multiprocessing
 import os
+import time
 from collections.abc import Callable, Iterator
 from typing import Any
 
+from ssmr_mj.batch.lifeline import ProcessRef, guard_worker
 from ssmr_mj.errors import ConfigError
 
 BACKENDS = ("inline", "process", "ray")
@@ -32,6 +37,12 @@ PRELOAD_MODULES = [
     "ssmr_mj.controllers.coordinated_arc",
 ]
 """Imported once by the forkserver, so each forked worker starts warm."""
+
+WORKERS_PER_CPU = 4
+"""``--workers`` may be at most this many per CPU of the machine (``max_workers``)."""
+
+STOP_GRACE_S = 5.0
+"""Seconds a terminated pool worker gets to exit before it is killed."""
 
 
 class InlineExecutor(concurrent.futures.Executor):
@@ -82,6 +93,7 @@ class RayExecutor(concurrent.futures.Executor):
             except (ConnectionError, RuntimeError, ValueError) as error:
                 raise ConfigError(f"--address {address}: cannot connect to Ray ({error})") from None
         self._remote: dict[Callable[..., Any], Any] = {}
+        self._refs: list[Any] = []
 
     def submit(
         self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any
@@ -91,10 +103,21 @@ class RayExecutor(concurrent.futures.Executor):
         if remote is None:
             remote = self._ray.remote(num_cpus=1, max_retries=0)(fn)
             self._remote[fn] = remote
-        return remote.remote(*args, **kwargs).future()
+        ref = remote.remote(*args, **kwargs)
+        self._refs.append(ref)
+        return ref.future()
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
-        """Disconnects (and stops the cluster if this executor started it)."""
+        """Disconnects (and stops the cluster if this executor started it).
+
+        With ``cancel_futures`` the tasks not finished yet are cancelled first (force: their
+        worker processes are killed), so an interrupted batch stops using a shared cluster.
+        """
+        if cancel_futures and self._ray.is_initialized():
+            for ref in self._refs:
+                with contextlib.suppress(Exception):  # finished or already gone: fine
+                    self._ray.cancel(ref, force=True)
+        self._refs.clear()
         if self._owns and self._ray.is_initialized():
             self._ray.shutdown()
 
@@ -107,39 +130,117 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def max_workers() -> int:
+    """Returns the largest ``--workers``: ``WORKERS_PER_CPU`` per CPU of this machine."""
+    return WORKERS_PER_CPU * max(1, os.cpu_count() or 1)
+
+
+def check_backend(backend: str, workers: int | None, address: str | None) -> int:
+    """Checks the backend settings before anything runs; returns the worker count to use.
+
+    Args:
+        backend: inline, process or ray.
+        workers: requested workers (None: ``default_workers``), 1..``max_workers``.
+        address: Ray cluster address (ray only).
+
+    Raises:
+        ConfigError: unknown backend, worker count out of range, ``address`` without ray, Ray
+            not installed.
+    """
+    if backend not in BACKENDS:
+        raise ConfigError(f"--backend: must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    limit = max_workers()
+    if workers is not None and (
+        isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= limit
+    ):
+        raise ConfigError(
+            f"--workers: must be an integer in 1..{limit} ({WORKERS_PER_CPU} per CPU of this "
+            f"machine), got {workers!r}"
+        )
+    if address is not None and backend != "ray":
+        raise ConfigError("--address: only with --backend ray")
+    if backend == "ray" and importlib.util.find_spec("ray") is None:
+        raise ConfigError("--backend ray: Ray is not installed; pip install 'ssmr-mj[ray]'")
+    return workers or default_workers()
+
+
+def pool_size(backend: str, workers: int, runs: int) -> int:
+    """Returns how many runs go at once: a process pool never has more workers than runs."""
+    if backend == "inline" or (backend == "process" and workers == 1):
+        return 1
+    if backend == "process":
+        return max(1, min(workers, runs))
+    return workers
+
+
+def process_pool(workers: int) -> concurrent.futures.ProcessPoolExecutor:
+    """Returns a process pool whose workers end by themselves if this process dies."""
+    return concurrent.futures.ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=process_context(),
+        initializer=guard_worker,
+        initargs=(ProcessRef.of(os.getpid()),),
+    )
+
+
+def stop_executor(executor: concurrent.futures.Executor) -> None:
+    """Stops ``executor`` now: cancels what has not started and ends the runs in flight.
+
+    A process pool's workers are terminated (SIGTERM; SIGKILL after ``STOP_GRACE_S``), so no
+    process of the pool outlives an interrupted batch. Calling it twice is harmless.
+    """
+    if not isinstance(executor, concurrent.futures.ProcessPoolExecutor):
+        executor.shutdown(wait=False, cancel_futures=True)
+        return
+    # Python 3.11 has no public way to end a pool's busy workers (3.14 adds
+    # terminate_workers()); _processes is the pid -> Process map the pool keeps.
+    processes = list((getattr(executor, "_processes", None) or {}).values())
+    executor.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        with contextlib.suppress(OSError, ValueError):
+            process.terminate()
+    deadline = time.monotonic() + STOP_GRACE_S
+    for process in processes:
+        with contextlib.suppress(OSError, ValueError):
+            process.join(max(0.0, deadline - time.monotonic()))
+            if process.is_alive():
+                process.kill()
+                process.join(1.0)
+    # The pool's manager thread sees its workers gone, fails the futures left and exits.
+    executor.shutdown(wait=True)
+
+
 @contextlib.contextmanager
 def make_executor(
-    backend: str, *, workers: int | None = None, address: str | None = None
+    backend: str,
+    *,
+    workers: int | None = None,
+    address: str | None = None,
+    runs: int | None = None,
 ) -> Iterator[concurrent.futures.Executor]:
-    """Yields the executor of ``backend`` and shuts it down afterwards.
+    """Yields the executor of ``backend``; shuts it down afterwards (stops it on an error).
 
     Args:
         backend: inline, process or ray. ``process`` with one worker runs inline.
         workers: worker processes (process) or local-cluster CPUs (ray); None: the CPUs here.
         address: Ray cluster address (ray only).
+        runs: number of runs to come (a process pool gets no more workers than that).
 
     Raises:
         ConfigError: unknown backend, bad worker count, Ray missing or unreachable.
     """
-    if backend not in BACKENDS:
-        raise ConfigError(f"--backend: must be one of {', '.join(BACKENDS)}, got {backend!r}")
-    if workers is not None and workers < 1:
-        raise ConfigError(f"--workers: must be >= 1, got {workers}")
-    if address is not None and backend != "ray":
-        raise ConfigError("--address: only with --backend ray")
+    n = check_backend(backend, workers, address)
+    size = pool_size(backend, n, n if runs is None else runs)
     if backend == "ray":
         executor: concurrent.futures.Executor = RayExecutor(address, workers)
-    elif backend == "inline" or (workers or default_workers()) == 1:
+    elif backend == "inline" or n == 1:
         executor = InlineExecutor()
     else:
-        context = process_context()
-        executor = concurrent.futures.ProcessPoolExecutor(
-            max_workers=workers or default_workers(), mp_context=context
-        )
+        executor = process_pool(size)
     try:
         yield executor
     except BaseException:
-        executor.shutdown(wait=False, cancel_futures=True)
+        stop_executor(executor)
         raise
     else:
         executor.shutdown(wait=True)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import itertools
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -55,23 +56,43 @@ def monte_carlo_draw(seed: int, index: int, ranges: dict[str, tuple[float, float
     return {key: float(rng.uniform(*ranges[key])) for key in sorted(ranges)}
 
 
+def count_runs(batch: BatchSpec) -> tuple[int, str]:
+    """Returns the number of runs ``batch`` expands to (before duplicates go) and how.
+
+    Only the lengths are multiplied: nothing is built, so a huge sweep is counted at once.
+
+    Returns:
+        (count, ``"2 scenarios x 3 controllers x 40 sweep points x 5 draws"``).
+    """
+    scenarios = len(batch.scenarios)
+    controllers = max(1, len(batch.controllers))  # none listed: each scenario's own
+    points = math.prod(len(values) for values in batch.sweep.values())
+    draws = 1 if batch.monte_carlo is None else batch.monte_carlo.draws
+    how = (
+        f"{scenarios} scenarios x {controllers} controllers x {points} sweep points x {draws} draws"
+    )
+    return scenarios * controllers * points * draws, how
+
+
 def expand_batch(batch: BatchSpec) -> list[RunTask]:
     """Returns every run of the batch, in a fixed order, with duplicates (same id) removed.
 
     Raises:
-        ConfigError: a run's scenario is invalid (the message names the batch file, the run
-            and the key path), or the batch has more than ``MAX_RUNS`` runs.
+        ConfigError: the batch has more than ``MAX_RUNS`` runs (counted first, before any
+            is built), or a run's scenario is invalid (the message names the batch file, the
+            run and the key path).
     """
+    count, how = count_runs(batch)
+    if count > MAX_RUNS:
+        raise ConfigError(
+            f"{batch.source}: {count} runs ({how}); at most {MAX_RUNS} per batch: "
+            "split it into smaller batches"
+        )
     keys = list(batch.sweep)
     grid = list(itertools.product(*(batch.sweep[k] for k in keys)))
     mc = batch.monte_carlo
     draws = [None] if mc is None else list(range(mc.draws))
     base_raws = [(path, read_toml(path)) for path in batch.scenarios]
-    per_scenario = max(1, len(batch.controllers)) * len(grid) * len(draws)
-    if per_scenario * len(base_raws) > MAX_RUNS:
-        raise ConfigError(
-            f"{batch.source}: {per_scenario * len(base_raws)} runs; at most {MAX_RUNS} per batch"
-        )
     draw_values = {k: monte_carlo_draw(mc.seed, k, mc.ranges) for k in draws if mc is not None}
     tasks: list[RunTask] = []
     seen: set[str] = set()

@@ -47,7 +47,8 @@ from ssmr_mj.scenario import (
 from ssmr_mj.tomlio import short_repr
 
 MAX_RUNS = 100_000
-"""Largest batch ``expand_batch`` builds (a typo in a sweep should not eat the machine)."""
+"""Largest batch ``expand_batch`` builds (a typo in a sweep should not eat the machine): the
+runs are counted before any is built, and a batch above this is refused."""
 
 
 @dataclass(frozen=True)
