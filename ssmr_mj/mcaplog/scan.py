@@ -512,13 +512,13 @@ def walk(
                 yield record
             pos = raw.end
         except Damage as damage:
-            if damage.opcode == Opcode.CHUNK:
-                report.bad_chunks.add(damage.offset)
             following = resync(src, pos + 1) if damage.torn or salvage else None
-            if damage.torn and following is None:
+            if damage.torn and following is None:  # the torn end: not damage
                 report.torn_at = pos
                 report.stop_reason = damage.problem
                 return
+            if damage.opcode == Opcode.CHUNK:
+                report.bad_chunks.add(damage.offset)
             if not salvage:
                 if damage.torn:  # a record "past the end" with intact records after it
                     damage.problem = damage.problem.replace(
