@@ -588,6 +588,18 @@ def _progress(path):
     return [(float(t), float(wall)) for t, wall in rows]
 
 
+def _last_progress_s(path):
+    """The simulated time of the last progress line (-1 if none): reads only the tail."""
+    try:
+        with open(path, "rb") as f:
+            f.seek(max(0, f.seek(0, os.SEEK_END) - 64))
+            lines = f.read().split(b"\n")
+    except FileNotFoundError:
+        return -1.0
+    complete = [line for line in lines[:-1] if line.count(b" ") == 1]
+    return float(complete[-1].split()[0]) if complete else -1.0
+
+
 def kill_and_recover(folder, kill_at_s, duration_s=20.0, reference=None):
     """Runs ``ssmr run``, SIGKILLs it once it passes ``kill_at_s`` simulated, recovers.
 
@@ -605,8 +617,7 @@ def kill_and_recover(folder, kill_at_s, duration_s=20.0, reference=None):
     try:
         while True:
             assert child.poll() is None, "the run ended before it was killed"
-            rows = _progress(progress) if progress.exists() else []
-            if rows and rows[-1][0] >= kill_at_s:
+            if _last_progress_s(progress) >= kill_at_s:
                 break
             time.sleep(0.002)
         child.send_signal(signal.SIGKILL)

@@ -27,7 +27,8 @@ def summary_lines(path: str) -> list[str]:
     """Returns the one-screen summary of the log at ``path``.
 
     Raises:
-        LogFileError: the file is missing or not MCAP.
+        LogFileError: the file is missing, not a regular file, empty or not MCAP.
+        CorruptLogError: the file is damaged (a failed CRC: one line naming the record).
     """
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncatedLogWarning)

@@ -136,6 +136,7 @@ def _replace(path: Path) -> int:
         _lock(old, path)
         fd, temp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
         try:
+            os.fchmod(fd, 0o644)  # mkstemp makes it private; a log is as readable as a new file
             _lock(fd, path)
             os.replace(temp, path)
         except BaseException:

@@ -381,15 +381,19 @@ def check_closed(src: Source, *, data_crc: bool = True) -> Closed:
     return Closed(data_end, summary_start, stored)
 
 
-def _chunk_fields_add_up(body: bytes) -> bool:
-    """Whether a chunk body's header, name and data lengths fill it exactly (cheap filter)."""
-    if len(body) < _CHUNK_FIXED.size + 8:
+def _chunk_header_plausible(src: Source, offset: int, length: int) -> bool:
+    """Whether a chunk header at ``offset`` adds up, read without its data (cheap filter)."""
+    fixed = _CHUNK_FIXED.size
+    if length < fixed + 8:
         return False
-    name_length = _CHUNK_FIXED.unpack_from(body)[4]
-    pos = _CHUNK_FIXED.size + name_length
-    if name_length > 16 or len(body) < pos + 8:
+    head = src.read(offset + 9, min(length, fixed + 16 + 8))
+    _, _, size, _, name_length = _CHUNK_FIXED.unpack_from(head)
+    if name_length > 16 or size > MAX_CHUNK_BYTES or len(head) < fixed + name_length + 8:
         return False
-    return len(body) == pos + 8 + struct.unpack_from("<Q", body, pos)[0]
+    if head[fixed : fixed + name_length] not in (b"", b"zstd", b"lz4"):
+        return False
+    (data_length,) = struct.unpack_from("<Q", head, fixed + name_length)
+    return length == fixed + name_length + 8 + data_length
 
 
 def _intact_at(src: Source, offset: int, depth: int = 2) -> bool:
@@ -400,12 +404,18 @@ def _intact_at(src: Source, offset: int, depth: int = 2) -> bool:
     footer followed by the closing magic.
     """
     try:
-        raw = read_raw(src, offset, src.size)
-        if raw.opcode == Opcode.HEADER:
+        if src.size - offset < 9:
             return False
+        opcode, length = _HEAD.unpack(src.read(offset, 9))
+        if opcode == Opcode.HEADER or length > src.size - offset - 9:
+            return False
+        # Look at the header before reading a body that a garbage length makes huge.
+        if opcode == Opcode.CHUNK and not _chunk_header_plausible(src, offset, length):
+            return False
+        if opcode not in (Opcode.CHUNK, Opcode.ATTACHMENT) and length > _BLOCK:
+            return False  # the writer's other records are small
+        raw = read_raw(src, offset, src.size)
         if raw.opcode == Opcode.CHUNK:
-            if not _chunk_fields_add_up(raw.body):
-                return False
             chunk_records(raw)
             if _CHUNK_FIXED.unpack_from(raw.body)[3] != 0:
                 return True
