@@ -227,6 +227,15 @@ def test_damage_before_a_torn_end_is_not_taken_for_the_tear(small_log, tmp_path)
         open_log(both)
 
 
+def test_bytes_after_the_closing_magic_are_damage_not_a_tear(small_log, tmp_path):
+    extra = tmp_path / "extra.mcap"
+    extra.write_bytes(small_log.read_bytes() + b"junk")
+    with pytest.raises(CorruptLogError, match="4 stray bytes after the closing magic"):
+        open_log(extra)
+    report = recover_log(extra, tmp_path / "fixed.mcap")
+    assert report.messages == len(_messages(small_log)) and report.chunks_skipped == 0
+
+
 # --------------------------------------------------------------------------------------------
 # ssmr recover: skips and counts, keeps what follows, no .part, never overwrites
 # --------------------------------------------------------------------------------------------

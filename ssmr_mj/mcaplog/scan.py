@@ -514,6 +514,16 @@ def walk(
                     raise Damage(raw.end, f"the closing magic at offset {raw.end} is damaged")
                 yield footer
                 report.complete = True
+                end = raw.end + len(MAGIC)
+                if end < src.size:  # the writer never writes past the closing magic
+                    extra = Damage(
+                        end,
+                        f"{src.size - end} stray bytes after the closing magic, at offset {end}",
+                    )
+                    if not salvage:
+                        raise extra
+                    report.damage.append(extra)
+                    report.skipped_bytes += src.size - end
                 return
             else:
                 record = parse(raw)
