@@ -456,7 +456,6 @@ class WalkReport:
         torn_at: offset of the record the file ends inside (-1: none).
         damage: the damaged stretches skipped (salvage mode), in file order.
         skipped_bytes: bytes skipped over damage.
-        chunks_kept: chunks read whole.
         bad_chunks: offsets of damaged chunk records.
         indexed_chunks: chunk offsets the summary's chunk index lists.
         kept_chunk_offsets: offsets of the chunks read whole.
@@ -467,10 +466,14 @@ class WalkReport:
     torn_at: int = -1
     damage: list[Damage] = field(default_factory=list)
     skipped_bytes: int = 0
-    chunks_kept: int = 0
     bad_chunks: set[int] = field(default_factory=set)
     indexed_chunks: set[int] = field(default_factory=set)
     kept_chunk_offsets: set[int] = field(default_factory=set)
+
+    @property
+    def chunks_kept(self) -> int:
+        """Chunks read whole."""
+        return len(self.kept_chunk_offsets)
 
     @property
     def chunks_skipped(self) -> int:
@@ -505,7 +508,6 @@ def walk(
             if raw.opcode == Opcode.CHUNK:
                 if chunks:
                     records = chunk_records(raw)
-                    report.chunks_kept += 1
                     report.kept_chunk_offsets.add(raw.offset)
                     yield from records
             elif raw.opcode == Opcode.FOOTER:
