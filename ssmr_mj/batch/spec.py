@@ -39,12 +39,14 @@ from typing import Any
 
 from ssmr_mj.errors import ConfigError
 from ssmr_mj.scenario import (
+    MAX_NAME_LENGTH,
+    NAME_PATTERN,
     UNCERTAIN_PARAMETERS,
     check_override_bounds,
     find_scenario_file,
     parse_toml,
 )
-from ssmr_mj.tomlio import short_repr
+from ssmr_mj.tomlio import check_bounds, short_repr
 
 MAX_RUNS = 100_000
 """Largest batch ``expand_batch`` builds (a typo in a sweep should not eat the machine): the
@@ -130,6 +132,10 @@ def _parse(raw: dict[str, Any], source: Path) -> BatchSpec:
     for key, value in (("name", name), ("description", description)):
         if not isinstance(value, str):
             raise ConfigError(f"batch.{key}: must be a string, got {short_repr(value)}")
+    # The name is the default output folder (out/<name>): the scenario name's rule keeps it
+    # one plain path part.
+    check_bounds(name, {"pattern": NAME_PATTERN, "max_len": MAX_NAME_LENGTH}, "batch.name")
+    check_bounds(description, {"max_len": 500}, "batch.description")
     names = _strings(batch.get("scenarios"), "batch.scenarios")
     if not names:
         raise ConfigError("batch.scenarios: needs at least one scenario")
