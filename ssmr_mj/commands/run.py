@@ -269,15 +269,22 @@ def execute(args: argparse.Namespace) -> tuple[RunResult, dict[str, Any]]:
             raise ConfigError(f"--log-rate: must be >= 1, got {args.log_rate}")
         log_path = default_log_path(args.controller, args.trajectory, args.out)
         settings = {"cli": {k: v for k, v in vars(args).items() if k != "func"}}
-        result = log_run(
-            log_path,
-            plant,
-            controller,
-            trajectory,
-            plot_every=args.log_rate,
-            settings_extra=settings,
-            **run_kwargs,
-        )
+        try:
+            result = log_run(
+                log_path,
+                plant,
+                controller,
+                trajectory,
+                plot_every=args.log_rate,
+                settings_extra=settings,
+                **run_kwargs,
+            )
+        except BaseException:
+            # default_log_path reserved the name with an empty file: drop it if nothing was
+            # written (a log with data stays, with its failure status).
+            if log_path.exists() and log_path.stat().st_size == 0:
+                log_path.unlink()
+            raise
     about = {
         "controller": args.controller,
         "trajectory": args.trajectory,
