@@ -6,7 +6,10 @@
 | ``expand``    | batch -> runs (resolved scenarios with content-hash ids)        |
 | ``executors`` | ``concurrent.futures.Executor`` backends: inline, process, ray  |
 | ``worker``    | the top-level function every backend runs                       |
+| ``lifeline``  | pool workers end by themselves when the driver is killed        |
 | ``engine``    | ``run_batch``: resume, progress, records, the outputs           |
+| ``outdir``    | may this batch use --out (another batch's?), the --out lock     |
+| ``signals``   | SIGTERM, SIGINT, SIGHUP -> ``BatchInterrupted``                 |
 | ``outputs``   | manifest (JSON), results table (CSV, Markdown), summary plots   |
 
 See docs/batches.md.

@@ -8,10 +8,15 @@ Output folder::
     <out>/plots/<metric>.png   error distributions per scenario and controller
     <out>/runs/<run_id>.json   each run's record
     <out>/logs/<run_id>.mcap   each run's log (written by the worker)
+    <out>/.batch.lock          held (flock) while a batch runs there: one batch at a time
 
 A run's record is written by this process as soon as its future completes, atomically; a
 failed or diverged run is recorded with its reason and the batch goes on. ``resume`` skips the
 runs ``ssmr_mj.scenario_run.is_run_complete`` accepts (record and log both final).
+
+Order: check everything (backend, workers, run count, every run, ``--out``), then lock the
+folder, then write. A termination signal stops the pool, records the runs that had finished,
+marks the manifest ``interrupted`` and raises ``BatchInterrupted``.
 """
 
 from __future__ import annotations
@@ -398,8 +403,12 @@ def _run_all(
             for task in todo:
                 collect(task, executor.submit(run_task, task_payload(task, out)))
             return broken
-        for task in todo:
-            futures[executor.submit(run_task, task_payload(task, out))] = task
+        for index, task in enumerate(todo):
+            try:
+                futures[executor.submit(run_task, task_payload(task, out))] = task
+            except BrokenProcessPool:  # a worker died already: the rest go one by one
+                broken.extend(todo[index:])
+                break
         for future in concurrent.futures.as_completed(futures):
             collect(futures[future], future)
     except BaseException:

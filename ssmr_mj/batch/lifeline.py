@@ -13,8 +13,9 @@ a worker lives the forkserver never sees EOF and a SIGKILLed driver would leave 
 - everywhere: starts a daemon thread that checks every ``POLL_S`` that the parent and the
   driver are still there and ends the worker if not (no prctl, the parent died before it was
   set, or the driver is a zombie its own parent has not reaped yet);
-- ignores SIGINT: Ctrl-C reaches the whole process group, and it is the driver's to handle
-  (it stops the pool and writes the manifest).
+- ignores SIGINT and SIGHUP: Ctrl-C and a closed terminal reach the whole process group, and
+  they are the driver's to handle (it stops the pool, SIGTERM to each worker, and writes the
+  manifest).
 """
 
 from __future__ import annotations
@@ -126,12 +127,14 @@ def _close_forkserver_alive_fd() -> None:
 
 
 def guard_worker(driver: ProcessRef) -> None:
-    """Pool initializer: the worker ignores Ctrl-C and ends when its driver is gone.
+    """Pool initializer: the worker ignores Ctrl-C and hangups, and ends with its driver.
 
     Args:
         driver: ``ProcessRef.of(os.getpid())`` of the process that made the pool.
     """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for signum in (signal.SIGINT, getattr(signal, "SIGHUP", None)):
+        if signum is not None:
+            signal.signal(signum, signal.SIG_IGN)
     _close_forkserver_alive_fd()
     parent = os.getppid()
     set_parent_death_signal(signal.SIGKILL)
