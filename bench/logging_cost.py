@@ -77,6 +77,7 @@ def make_inputs(steps: int, rng: np.random.Generator) -> list[tuple]:
 def run(path: Path, inputs: list[tuple], state_every: int) -> float:
     """Logs every step of ``inputs``; returns the wall time of the loop, s."""
     metadata = run_metadata(seed=0, controller="bench", gains={"k": 1.0}, plant="none")
+    path.unlink(missing_ok=True)  # RunLogger never overwrites a log: each repeat starts anew
     with RunLogger(path, metadata=metadata) as log:
         start = time.perf_counter()
         for k, (t_ns, tf, position, quat, obs, cmd, ctrl, track, state) in enumerate(inputs):
