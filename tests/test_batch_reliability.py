@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ssmr_mj.batch import expand, load_batch, run_batch
+from ssmr_mj.batch import engine, expand, load_batch, run_batch
 from ssmr_mj.batch.executors import max_workers, pool_size
 from ssmr_mj.batch.outdir import LOCK_NAME, claim_out_dir, lock_holder
 from ssmr_mj.cli import main
@@ -443,3 +443,25 @@ def test_a_batch_with_a_failed_run_exits_1(tmp_path, capsys):
         f"ssmr batch: 1 of 2 runs failed or diverged (reasons in {out / 'results.md'})"
     )
     assert read_manifest(out)["status"] == "finished"
+
+
+def test_a_full_disk_mid_batch_is_one_line_and_keeps_what_was_written(
+    tmp_path, capsys, monkeypatch
+):
+    batch = write(tmp_path, "b.toml", batch_text("b", seeds=(0, 1, 2)))
+    out = tmp_path / "out"
+    written, real_write_record = [], engine.write_record
+
+    def write_record(folder, record):  # the third record finds the disk full
+        if len(written) == 2:
+            raise OSError(28, "No space left on device", str(folder / "runs" / "x.json.part"))
+        written.append(real_write_record(folder, record))
+
+    monkeypatch.setattr(engine, "write_record", write_record)
+    assert main(["batch", str(batch), "--out", str(out), "--workers", "1"]) == 2
+    line = one_line(capsys.readouterr().err)
+    assert line.startswith(f"ssmr batch: error: --out {out}: cannot write {out}/runs/x.json.part")
+    assert "(No space left on device); the runs recorded so far are kept" in line
+    manifest = read_manifest(out)
+    assert manifest["status"] == "failed" and manifest["error"].startswith("OSError")
+    assert manifest["counts"] == {"completed": 2} and all(p.exists() for p in written)

@@ -44,7 +44,7 @@ from ssmr_mj.batch.executors import (
     warm_up_process_pool,
 )
 from ssmr_mj.batch.expand import RunTask, expand_batch
-from ssmr_mj.batch.outdir import check_out_dir, claim_out_dir
+from ssmr_mj.batch.outdir import BatchOutputError, check_out_dir, claim_out_dir
 from ssmr_mj.batch.outputs import write_csv, write_manifest, write_markdown, write_plots
 from ssmr_mj.batch.signals import BatchInterrupted, termination_signals
 from ssmr_mj.batch.spec import BatchSpec
@@ -136,6 +136,8 @@ def run_batch(
         ConfigError: a bad backend setting or worker count; too many runs; a bad run; an
             ``out_dir`` that holds results (neither ``resume`` nor ``force``), another batch
             (not ``force``), or is in use by a batch running now.
+        BatchOutputError: a file could not be written mid-batch (the manifest says
+            ``failed`` if it still can; the records written are kept).
         BatchInterrupted: a termination signal arrived (the manifest says ``interrupted``).
     """
     with termination_signals():
@@ -215,9 +217,12 @@ def _execute(
     on_record: Callable[[RunTask, dict[str, Any]], None] | None,
     start: float,
 ) -> BatchReport:
-    """Runs ``todo`` on ``executor`` in the claimed ``out`` and writes the outputs."""
-    (out / "runs").mkdir(parents=True, exist_ok=True)
-    (out / "logs").mkdir(parents=True, exist_ok=True)
+    """Runs ``todo`` on ``executor`` in the claimed ``out`` and writes the outputs.
+
+    Raises:
+        BatchOutputError: a file could not be written (a full disk); the manifest says
+            ``failed`` if it still can.
+    """
     todo_ids = {t.run_id for t in todo}
     report = BatchReport(out_dir=out, tasks=tasks, records=[])
     report.skipped = [t.run_id for t in tasks if t.run_id not in todo_ids]
@@ -236,12 +241,8 @@ def _execute(
         "status": "running",
         "runs": [_manifest_entry(out, t, None, t.run_id in todo_ids) for t in tasks],
     }
-    write_manifest(out / "manifest.json", manifest)
-
     counts: dict[str, int] = {}
     bar = _progress(len(todo), batch.name, progress)
-    if report.skipped:
-        bar.write(f"resume: {len(report.skipped)} of {len(tasks)} runs already complete")
 
     def finish(task: RunTask, record: dict[str, Any]) -> None:
         record = {**record, "labels": task.labels, "batch": batch.name}
@@ -255,6 +256,11 @@ def _execute(
             on_record(task, record)
 
     try:
+        (out / "runs").mkdir(parents=True, exist_ok=True)
+        (out / "logs").mkdir(parents=True, exist_ok=True)
+        write_manifest(out / "manifest.json", manifest)
+        if report.skipped:
+            bar.write(f"resume: {len(report.skipped)} of {len(tasks)} runs already complete")
         broken = _run_all(todo, out, executor, finish)
         for task in broken:  # a worker process died: run each alone, so only its own fails
             finish(task, _run_isolated(task, out))
@@ -265,51 +271,67 @@ def _execute(
         ]
         report.counts = _count(report.records)
         report.files = _write_outputs(out, batch, tasks, report.records)
+        report.wall_s = time.perf_counter() - start
+        manifest.update(
+            status="finished",
+            finished_utc=_now(),
+            wall_s=report.wall_s,
+            counts=report.counts,
+            ran_this_time=len(report.ran),
+            skipped=len(report.skipped),
+            outputs={
+                "csv": "results.csv",
+                "markdown": "results.md",
+                "plots": [str(p.relative_to(out)) for p in report.files["plots"]],
+            },
+        )
+        _fill_manifest(manifest, out, tasks)
+        write_manifest(report.files["manifest"], manifest)
     except BaseException as error:
         bar.close()
         # The pool is already stopped (_run_all, _run_isolated): say what finished.
-        interrupted = isinstance(error, KeyboardInterrupt | SystemExit)
-        manifest.update(
-            status="interrupted" if interrupted else "failed",
-            finished_utc=_now(),
-            wall_s=time.perf_counter() - start,
-            ran_this_time=len(report.ran),
-            skipped=len(report.skipped),
-        )
-        if isinstance(error, BatchInterrupted):
-            manifest["signal"] = error.name
-        elif not interrupted:
-            manifest["error"] = f"{type(error).__name__}: {error}".splitlines()[0]
-        with contextlib.suppress(Exception):  # e.g. a full disk: keep the original error
-            _fill_manifest(manifest, out, tasks)
-            manifest["counts"] = _count(
-                [e for e in manifest["runs"] if e["status"] is not None], key="status"
-            )
-            write_manifest(out / "manifest.json", manifest)
+        _write_stopped_manifest(manifest, out, tasks, error, report, start)
+        if isinstance(error, OSError):
+            where = f" {error.filename}" if error.filename else ""
+            raise BatchOutputError(
+                f"--out {out}: cannot write{where} ({error.strerror or error}); the runs "
+                "recorded so far are kept, --resume continues"
+            ) from error
         raise
-    report.wall_s = time.perf_counter() - start
-    manifest.update(
-        status="finished",
-        finished_utc=_now(),
-        wall_s=report.wall_s,
-        counts=report.counts,
-        ran_this_time=len(report.ran),
-        skipped=len(report.skipped),
-        outputs={
-            "csv": "results.csv",
-            "markdown": "results.md",
-            "plots": [str(p.relative_to(out)) for p in report.files["plots"]],
-        },
-    )
-    _fill_manifest(manifest, out, tasks)
-    write_manifest(report.files["manifest"], manifest)
     return report
 
 
-def _count(items: list[dict[str, Any]], key: str = "status") -> dict[str, int]:
+def _write_stopped_manifest(
+    manifest: dict[str, Any],
+    out: Path,
+    tasks: list[RunTask],
+    error: BaseException,
+    report: BatchReport,
+    start: float,
+) -> None:
+    """Marks the manifest ``interrupted`` (a signal) or ``failed`` (an error), if it can."""
+    interrupted = isinstance(error, KeyboardInterrupt | SystemExit)
+    manifest.update(
+        status="interrupted" if interrupted else "failed",
+        finished_utc=_now(),
+        wall_s=time.perf_counter() - start,
+        ran_this_time=len(report.ran),
+        skipped=len(report.skipped),
+    )
+    if isinstance(error, BatchInterrupted):
+        manifest["signal"] = error.name
+    elif not interrupted:
+        manifest["error"] = f"{type(error).__name__}: {error}".splitlines()[0]
+    with contextlib.suppress(Exception):  # e.g. a full disk: keep the original error
+        _fill_manifest(manifest, out, tasks)
+        manifest["counts"] = _count([e for e in manifest["runs"] if e["status"] is not None])
+        write_manifest(out / "manifest.json", manifest)
+
+
+def _count(items: list[dict[str, Any]]) -> dict[str, int]:
     counts: dict[str, int] = {}
     for item in items:
-        status = item.get(key) or STATUS_FAILED
+        status = item.get("status") or STATUS_FAILED
         counts[status] = counts.get(status, 0) + 1
     return counts
 

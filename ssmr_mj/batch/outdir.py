@@ -28,12 +28,16 @@ from pathlib import Path
 from typing import Any
 
 from ssmr_mj.batch.spec import BatchSpec
-from ssmr_mj.errors import ConfigError
+from ssmr_mj.errors import ConfigError, SsmrError
 
 LOCK_NAME = ".batch.lock"
 """The lock file in the output folder."""
 
 MANIFEST_NAME = "manifest.json"
+
+
+class BatchOutputError(SsmrError):
+    """The output folder could not be written while the batch ran (a full disk, say)."""
 
 
 def _describe(holder: dict[str, Any]) -> str:
