@@ -286,7 +286,7 @@ def test_a_signal_stops_the_batch_marks_it_interrupted_and_leaves_no_process(tmp
     assert process.returncode == 130, err
     name = signal.Signals(signum).name
     assert one_line(err) == (
-        f"ssmr batch: interrupted by {name}: the manifest says interrupted; "
+        f"ssmr batch: interrupted by {name}: {out / 'manifest.json'} says interrupted; "
         "--resume continues the batch"
     )
     assert len(seen) >= 4, seen  # forkserver, resource tracker, two workers
@@ -465,3 +465,21 @@ def test_a_full_disk_mid_batch_is_one_line_and_keeps_what_was_written(
     manifest = read_manifest(out)
     assert manifest["status"] == "failed" and manifest["error"].startswith("OSError")
     assert manifest["counts"] == {"completed": 2} and all(p.exists() for p in written)
+
+
+def test_a_signal_before_the_batch_starts_writes_nothing(tmp_path, capsys, monkeypatch):
+    batch = write(tmp_path, "b.toml", batch_text("b"))
+    out = tmp_path / "out"
+
+    def expand_then_sigterm(spec):  # SIGTERM while the batch expands (a long sweep)
+        os.kill(os.getpid(), signal.SIGTERM)
+        raise AssertionError("SIGTERM did not interrupt the batch")
+
+    monkeypatch.setattr(engine, "expand_batch", expand_then_sigterm)
+    before = signal.getsignal(signal.SIGTERM)
+    assert main(["batch", str(batch), "--out", str(out)]) == 130
+    assert one_line(capsys.readouterr().err) == (
+        "ssmr batch: interrupted by SIGTERM: before the batch started; nothing was written"
+    )
+    assert not out.exists()
+    assert signal.getsignal(signal.SIGTERM) is before  # the handlers are put back

@@ -291,6 +291,8 @@ def _execute(
         bar.close()
         # The pool is already stopped (_run_all, _run_isolated): say what finished.
         _write_stopped_manifest(manifest, out, tasks, error, report, start)
+        if isinstance(error, BatchInterrupted):
+            error.manifest = out / "manifest.json"
         if isinstance(error, OSError):
             where = f" {error.filename}" if error.filename else ""
             raise BatchOutputError(

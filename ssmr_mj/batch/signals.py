@@ -13,6 +13,7 @@ import contextlib
 import signal
 import threading
 from collections.abc import Iterator
+from pathlib import Path
 from types import FrameType
 
 TERMINATION_SIGNALS = tuple(
@@ -30,11 +31,14 @@ class BatchInterrupted(KeyboardInterrupt):
     Attributes:
         signum: the signal's number.
         name: its name (``SIGTERM``).
+        manifest: the manifest marked ``interrupted``; None if the batch had not started
+            (nothing was written).
     """
 
     def __init__(self, signum: int) -> None:
         self.signum = signum
         self.name = signal.Signals(signum).name
+        self.manifest: Path | None = None
         super().__init__(self.name)
 
 

@@ -76,11 +76,11 @@ def run(args: argparse.Namespace) -> int:
         try:
             return _run(args)
         except BatchInterrupted as signal:
-            print(
-                f"ssmr batch: interrupted by {signal.name}: the manifest says interrupted; "
-                "--resume continues the batch",
-                file=sys.stderr,
-            )
+            if signal.manifest is None:
+                what = "before the batch started; nothing was written"
+            else:
+                what = f"{signal.manifest} says interrupted; --resume continues the batch"
+            print(f"ssmr batch: interrupted by {signal.name}: {what}", file=sys.stderr)
             return INTERRUPTED_EXIT_CODE
 
 
