@@ -21,9 +21,11 @@ builds it from a plain dict (nested dicts for nested dataclasses) and passes it 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib
 import importlib.metadata
 import os
+import sys
 import typing
 from dataclasses import dataclass
 from typing import Any
@@ -101,6 +103,16 @@ def allowed_imports() -> tuple[str, ...]:
     return tuple(_allowed_imports)
 
 
+@functools.lru_cache(maxsize=8)
+def _entry_points(search_path: tuple[str, ...]) -> tuple[importlib.metadata.EntryPoint, ...]:
+    """The plug-in entry points visible on ``search_path`` (``sys.path``), read once per path.
+
+    Reading the installed metadata costs ~5 ms, and a batch resolves a name for every run.
+    """
+    del search_path  # only the cache key: a changed sys.path is read again
+    return tuple(importlib.metadata.entry_points(group=ENTRY_POINT_GROUP))
+
+
 def available_controllers() -> dict[str, ControllerEntry]:
     """Returns every registered controller by name (built-ins first, then plug-ins).
 
@@ -109,7 +121,7 @@ def available_controllers() -> dict[str, ControllerEntry]:
     """
     entries = {name: ControllerEntry(name, target, "builtin") for name, target in BUILTINS.items()}
     if os.environ.get(DISABLE_PLUGINS_ENV, "") in ("", "0"):
-        for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+        for ep in _entry_points(tuple(sys.path)):
             dist = getattr(ep, "dist", None)
             source = f"{dist.name} {dist.version}" if dist is not None else "entry point"
             old = entries.get(ep.name)

@@ -29,6 +29,7 @@ from typing import Any
 
 from ssmr_mj.batch.spec import BatchSpec
 from ssmr_mj.errors import ConfigError, SsmrError
+from ssmr_mj.paths import check_output_dir
 
 LOCK_NAME = ".batch.lock"
 """The lock file in the output folder."""
@@ -140,10 +141,9 @@ def check_out_dir(
     Raises:
         ConfigError: one line naming ``--out`` and what to do (see the module docstring).
     """
+    check_output_dir(out)  # a folder, or one that can be made there, and writable
     if not out.exists():
         return
-    if not out.is_dir():
-        raise ConfigError(f"--out {out}: exists and is not a folder")
     holder = lock_holder(out) if check_lock else None
     if holder is not None:
         raise _busy_error(out, holder)
