@@ -9,7 +9,7 @@ property test at the end mutates a small log at random and checks that every rea
 succeeds or raises the project's one-line error, under a time and memory bound.
 
 ``python tests/test_log_integrity.py --measure N`` SIGKILLs N real ``ssmr run`` processes at
-random moments and prints what each lost (the numbers in docs/reliability-logs.md).
+random moments and prints what each lost (the numbers in docs/reliability.md).
 """
 
 import contextlib
@@ -780,7 +780,7 @@ def test_mutated_logs_read_or_fail_with_the_one_line_error(bases, tmp_path, base
 # --------------------------------------------------------------------------------------------
 # measurement (not a test): python tests/test_log_integrity.py --measure N
 # --------------------------------------------------------------------------------------------
-def _measure(trials):  # pragma: no cover - run by hand for docs/reliability-logs.md
+def _measure(trials):  # pragma: no cover - run by hand for docs/reliability.md
     import tempfile
 
     rng = random.Random(0)
