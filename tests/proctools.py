@@ -11,39 +11,47 @@ import socket
 from dataclasses import dataclass
 
 
-def _parent_of(pid: int) -> int | None:
+def proc_stat(pid: int) -> tuple[str, int, int] | None:
+    """Returns (state, parent pid, start time in clock ticks) of a process, or None if gone."""
     try:
         with open(f"/proc/{pid}/stat") as handle:
-            # The command name (field 2) may hold spaces and parentheses: split after it.
-            return int(handle.read().rsplit(")", 1)[1].split()[1])
-    except (OSError, IndexError, ValueError):
+            text = handle.read()
+    except OSError:
         return None
+    # The command name (field 2) may hold spaces and parentheses: split after it.
+    fields = text[text.rindex(")") + 2 :].split()
+    return fields[0], int(fields[1]), int(fields[19])
 
 
-def descendants(pid: int) -> list[int]:
-    """Returns ``pid`` and every live process below it (children, grandchildren, ...)."""
-    children: dict[int, list[int]] = {}
+def processes() -> dict[int, tuple[str, int, int]]:
+    """Returns ``proc_stat`` of every process on the machine, by pid."""
+    found = {}
     for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            parent = _parent_of(int(entry))
-            if parent is not None:
-                children.setdefault(parent, []).append(int(entry))
-    found, todo = [], [pid]
-    while todo:
-        current = todo.pop()
-        found.append(current)
-        todo.extend(children.get(current, []))
+        if entry.isdigit() and (stat := proc_stat(int(entry))) is not None:
+            found[int(entry)] = stat
     return found
 
 
-def alive(pid: int) -> bool:
-    """Whether ``pid`` names a live process (zombies count as ended)."""
-    try:
-        with open(f"/proc/{pid}/stat") as handle:
-            state = handle.read().rsplit(")", 1)[1].split()[0]
-    except (OSError, IndexError):
-        return False
-    return state not in ("Z", "X")
+def descendants(root: int) -> dict[int, int]:
+    """Returns {pid: start time} of every live process below ``root`` (not ``root`` itself).
+
+    The start time tells a process from a later one that reuses its pid (``alive``).
+    """
+    children: dict[int, list[tuple[int, int]]] = {}
+    for pid, (_, parent, start) in processes().items():
+        children.setdefault(parent, []).append((pid, start))
+    found, todo = {}, [root]
+    while todo:
+        for pid, start in children.get(todo.pop(), []):
+            found[pid] = start
+            todo.append(pid)
+    return found
+
+
+def alive(pid: int, start: int) -> bool:
+    """Whether the process ``pid`` that started at ``start`` still runs (zombies count as ended)."""
+    stat = proc_stat(pid)
+    return stat is not None and stat[2] == start and stat[0] not in ("Z", "X")
 
 
 @dataclass(frozen=True)
@@ -92,7 +100,7 @@ def listeners(pid: int) -> list[Listener]:
     """Returns the listening TCP sockets held by ``pid`` and its descendants."""
     sockets = _listening_sockets(pid)
     found = []
-    for process in descendants(pid):
+    for process in [pid, *descendants(pid)]:
         try:
             fds = os.listdir(f"/proc/{process}/fd")
             with open(f"/proc/{process}/comm") as handle:

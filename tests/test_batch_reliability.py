@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from proctools import alive, descendants, proc_stat, processes
 
 from ssmr_mj.batch import engine, expand, load_batch, run_batch
 from ssmr_mj.batch.executors import max_workers, pool_size
@@ -105,35 +106,6 @@ def one_line(err):
 
 
 # --- /proc ----------------------------------------------------------------------------------
-def proc_stat(pid):
-    """Returns (state, ppid, start time) of a process, or None if it is gone."""
-    try:
-        text = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return None
-    fields = text[text.rindex(")") + 2 :].split()
-    return fields[0], int(fields[1]), int(fields[19])
-
-
-def descendants(root):
-    """Returns {pid: start time} of every live descendant of ``root`` (via /proc)."""
-    children = {}
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit() and (stat := proc_stat(int(entry.name))) is not None:
-            children.setdefault(stat[1], []).append((int(entry.name), stat[2]))
-    found, todo = {}, [root]
-    while todo:
-        for pid, start in children.get(todo.pop(), []):
-            found[pid] = start
-            todo.append(pid)
-    return found
-
-
-def alive(pid, start):
-    stat = proc_stat(pid)
-    return stat is not None and stat[2] == start and stat[0] not in ("Z", "X")
-
-
 def wait_gone(processes, timeout_s=WAIT_S):
     """Waits for every (pid, start) to end; returns those still alive at the timeout."""
     deadline = time.monotonic() + timeout_s
@@ -185,19 +157,11 @@ def workers_in_flight(process, out, tasks):
 
     def condition():
         done = sum(record_path(out, t.run_id).exists() for t in tasks)
-        children = {pid for pid, (_, ppid, _) in _stats().items() if ppid == process.pid}
-        workers = [p for p, (_, ppid, _) in _stats().items() if ppid in children]
+        children = {pid for pid, (_, ppid, _) in processes().items() if ppid == process.pid}
+        workers = [p for p, (_, ppid, _) in processes().items() if ppid in children]
         return done == 2 and len(workers) >= 2
 
     return condition
-
-
-def _stats():
-    out = {}
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit() and (stat := proc_stat(int(entry.name))) is not None:
-            out[int(entry.name)] = stat
-    return out
 
 
 # --- another batch's folder ---------------------------------------------------------------
