@@ -42,12 +42,27 @@ def ffmpeg_executable() -> str | None:
         return shutil.which("ffmpeg")
 
 
+MAX_FPS = 120.0
+"""Highest ``--fps``."""
+
+MAX_SPEED = 100.0
+"""Highest ``--speed`` (simulated seconds per video second)."""
+
+MAX_FRAMES = 36_000
+"""Most frames one video may have (30 minutes at 20 fps): rendering is ~10 ms a frame."""
+
+
 def frame_times(t_s: np.ndarray, fps: float, speed: float) -> np.ndarray:
     """Returns the simulation times of the frames: every ``speed / fps`` s over the log."""
     if t_s.size == 0:
         return np.zeros(0)
     span = float(t_s[-1] - t_s[0])
     count = math.floor(span * fps / speed + 1e-9) + 1
+    if count > MAX_FRAMES:
+        raise ConfigError(
+            f"--video: {count} frames at {fps:g} fps and speed {speed:g}; at most {MAX_FRAMES} "
+            "(lower --fps or raise --speed)"
+        )
     return t_s[0] + np.arange(count) * (speed / fps)
 
 
@@ -95,17 +110,26 @@ def render_video(
     done = subprocess.run(argv, env=env, capture_output=True, text=True, check=False)
     if done.returncode != 0:
         lines = [line for line in done.stderr.strip().splitlines() if line.strip()]
-        raise ConfigError(f"--video: rendering failed: {lines[-1] if lines else done.returncode}")
+        last = lines[-1] if lines else f"exit code {done.returncode}"
+        prefix = "ssmr_mj.errors.ConfigError: "
+        if last.startswith(prefix):  # the renderer refused an input: pass its line on as is
+            raise ConfigError(last.removeprefix(prefix))
+        raise ConfigError(f"--video: rendering failed: {last}")
     return int(done.stdout.split()[-1])
 
 
 def _check_options(out: Path, fps: float, width: int, height: int, speed: float) -> None:
     if out.suffix.lower() not in VIDEO_SUFFIXES:
         raise ConfigError(f"--video {out}: the file must end in {' or '.join(VIDEO_SUFFIXES)}")
-    if not (fps > 0 and speed > 0 and 16 <= width <= 4096 and 16 <= height <= 4096):
+    if not (
+        0 < fps <= MAX_FPS
+        and 0 < speed <= MAX_SPEED
+        and 16 <= width <= 4096
+        and 16 <= height <= 4096
+    ):
         raise ConfigError(
-            f"--video: fps ({fps}) and speed ({speed}) must be > 0, width and height in "
-            f"16..4096 pixels (got {width} x {height})"
+            f"--video: fps ({fps}) must be in (0, {MAX_FPS:g}], speed ({speed}) in "
+            f"(0, {MAX_SPEED:g}], width and height in 16..4096 pixels (got {width} x {height})"
         )
     if out.suffix.lower() == ".mp4" and ffmpeg_executable() is None:
         raise ConfigError(
