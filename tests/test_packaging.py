@@ -118,9 +118,12 @@ def _declared() -> dict[str, set[str]]:
 def test_this_environment_is_the_lock():
     """The suite runs on exactly the locked versions (what `make test` installs)."""
     pins = _lock_pins()
+    # Only the venv's own site-packages: Ray puts its vendored psutil and colorama on sys.path
+    # once imported, and those are part of the ray wheel, not installs.
+    site = sorted({sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]})
     installed = {
         _canonical(dist.metadata["Name"]): dist.version
-        for dist in importlib.metadata.distributions()
+        for dist in importlib.metadata.distributions(path=site)
         if _canonical(dist.metadata["Name"]) != "ssmr-mj"
     }
     assert installed == pins, "run `make clean test`, or `make lock` on purpose"
