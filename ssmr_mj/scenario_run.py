@@ -383,48 +383,37 @@ def write_record(out_dir: str | os.PathLike[str], record: dict[str, Any]) -> Pat
 # --------------------------------------------------------------------------------------------
 # `ssmr run --scenario`
 # --------------------------------------------------------------------------------------------
-def run_scenario_command(
-    name_or_path: str,
-    sets: list[str],
+def run_and_report(
+    scenario: Scenario,
     *,
     as_json: bool = False,
     out_dir: str | os.PathLike[str] | None = "logs",
     log_rate: int = 5,
 ) -> int:
-    """Runs one scenario for ``ssmr run --scenario NAME|PATH [--set key.path=value ...]``.
+    """Runs one scenario for ``ssmr run`` and prints its outcome.
 
     Prints the metrics (a table, or one JSON object with ``as_json``), the events and the
     log's path (``log=...``, ``"log"`` in JSON).
 
     Args:
-        name_or_path: a library name or a scenario file.
-        sets: ``key.path=value`` overrides.
+        scenario: the validated scenario.
         as_json: print one JSON object.
         out_dir: folder of the run's ``.mcap`` log; None: no log.
         log_rate: plotting channels every this many control periods.
 
     Returns:
         0 if the run completed, 1 if it diverged or failed (the reason goes to stderr).
-
-    Raises:
-        ConfigError: a bad scenario, ``--set`` or ``--log-rate`` (one line naming the file and
-            key path).
     """
     import sys
 
-    from ssmr_mj.errors import ConfigError
     from ssmr_mj.metrics import METRIC_UNITS
-    from ssmr_mj.scenario import load_scenario
 
-    scenario = load_scenario(name_or_path, sets)
     path: Path | None = None
     factory: LoggerFactory | None = None
     if out_dir is not None:
         from ssmr_mj.run_logging import default_log_path
         from ssmr_mj.scenario_logging import scenario_logger
 
-        if log_rate < 1:
-            raise ConfigError(f"--log-rate: must be >= 1, got {log_rate}")
         path = default_log_path(scenario.controller.name, scenario.name, out_dir)
         factory = scenario_logger(path, plot_every=log_rate)
     try:
@@ -457,43 +446,3 @@ def run_scenario_command(
         print(f"ssmr run: {outcome.status}: {outcome.reason}", file=sys.stderr)
         return 1
     return 0
-
-
-SCENARIO_EXCLUSIVE_FLAGS = {
-    "controller": "controller.name",
-    "trajectory": "trajectory.kind",
-    "terrain": "terrain.preset",
-    "duration": "duration_s",
-    "friction": "robot.tyre_friction",
-    "assumed_friction": "controller.assumed_friction",
-    "physics_timestep": "physics_timestep_s",
-    "preset": "controller.gains.chassis.preset",
-    "gains": "controller.gains.<field>",
-}
-"""``ssmr run`` flags (with no default) that a scenario sets itself -> the --set key to use."""
-
-
-def run_from_cli_args(args: Any) -> int:
-    """``ssmr run --scenario NAME|PATH [--set key.path=value ...] [--json]``.
-
-    Writes the run's log to ``--out`` (default logs/) unless ``--no-log``, the plotting
-    channels every ``--log-rate`` periods, like a plain ``ssmr run``.
-
-    Raises:
-        ConfigError: a flag that the scenario sets itself was given too (the message names
-            the ``--set`` key to use instead), or a bad scenario.
-    """
-    from ssmr_mj.errors import ConfigError
-
-    for flag, key in SCENARIO_EXCLUSIVE_FLAGS.items():
-        if getattr(args, flag, None) not in (None, [], ""):
-            option = "--" + flag.replace("_", "-")
-            raise ConfigError(f"{option}: not with --scenario; use --set {key}=...")
-    no_log = bool(getattr(args, "no_log", False))
-    return run_scenario_command(
-        args.scenario,
-        list(args.set or []),
-        as_json=args.json,
-        out_dir=None if no_log else getattr(args, "out", "logs"),
-        log_rate=int(getattr(args, "log_rate", 5)),
-    )

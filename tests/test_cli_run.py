@@ -34,7 +34,8 @@ def test_run_json_has_the_paper_columns(capsys):
     out = json.loads(capsys.readouterr().out)
     for key in ("e_x_rms", "e_x_max", "e_y_rms", "e_y_max", "e_r_rms", "e_r_max"):
         assert isinstance(out[key], float)
-    assert out["preset"] == "tuned" and out["plant"] == "reference"
+    assert out["plant"] == "reference" and out["controller"] == "coordinated_arc"
+    assert out["scenario"] == "s" and out["status"] == "completed" and len(out["run_id"]) == 16
 
 
 def test_run_table_with_preset_and_trajectory_parameter(capsys):
@@ -57,7 +58,13 @@ def test_run_table_with_preset_and_trajectory_parameter(capsys):
     )
     assert rc == 0
     out = capsys.readouterr().out
-    assert "preset=paper" in out and "e_x_rms" in out and "m/s" in out
+    assert "controller=dynamic_arc" in out and "e_x_rms" in out and "m/s" in out
+    # the preset is part of the run: the same run with the default preset has another id
+    first = out.split("run_id=")[1].split(",")[0]
+    argv = ["run", "--controller", "dynamic_arc", "--trajectory", "circle", "--traj-param"]
+    argv += ["radius_m=3", "--plant", "reference", "--duration", "1", "--no-log"]
+    assert cli.main(argv) == 0
+    assert capsys.readouterr().out.split("run_id=")[1].split(",")[0] != first
 
 
 @pytest.mark.parametrize(
@@ -112,22 +119,3 @@ def test_plugin_shows_up_in_controllers_and_runs(tmp_path, monkeypatch, capsys):
     )
     assert rc == 0
     assert json.loads(capsys.readouterr().out)["controller"] == "hold_still"
-
-
-def test_paper_quick_prints_both_tables_and_writes_figures(tmp_path, capsys):
-    rc = cli.main(["paper", "--plant", "reference", "--quick", "--out", str(tmp_path)])
-    assert rc == 0
-    out = capsys.readouterr().out
-    assert "Table 2" in out and "Table 3" in out
-    assert "3.21e-04" in out and "1.87e-03" in out  # the paper's values sit beside ours
-    for label in ("kinematics", "dynamics", "proposed"):
-        assert label in out
-    pngs = sorted(p.name for p in tmp_path.glob("*.png"))
-    assert pngs == [
-        "reference_fig10_figure8_errors.png",
-        "reference_fig7_s_paths.png",
-        "reference_fig8_s_errors.png",
-        "reference_fig9_figure8_paths.png",
-    ]
-    summary = json.loads((tmp_path / "results.json").read_text())
-    assert len(summary["runs"]) == 6

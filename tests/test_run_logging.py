@@ -168,7 +168,7 @@ def test_reference_plant_logs_planar_frames_and_no_state(tmp_path, capsys):
         "rr_wheel",
     ]
     assert "/state" not in log.topics()
-    assert set(log.attachments()) == {"run.json"}
+    assert set(log.attachments()) == {"run.json", "scenario.toml"}  # every log holds its scenario
     assert log.metadata()["status"]["status"] == "completed"
 
 

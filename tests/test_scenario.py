@@ -374,20 +374,28 @@ def test_cli_run_scenario_prints_events_and_metrics(capsys):
 @pytest.mark.parametrize(
     ("argv", "expected"),
     [
-        (["--scenario", "s-flat", "--controller", "x"], "--controller: not with --scenario"),
+        (["--scenario", "s-flat", "--controller", "x"], "--controller: unknown controller 'x'"),
         (
             ["--scenario", "s-flat", "--set", "seed=-2"],
             "s-flat.toml (with --set): seed: must be >= 0",
         ),
         (["--scenario", "nowhere"], "scenario 'nowhere': no such file or library name"),
-        (["--trajectory", "s"], "--controller and --trajectory are required without --scenario"),
-        (
-            ["--controller", "kinematic_pid", "--trajectory", "s", "--set", "a=1"],
-            "--set: only with",
-        ),
+        (["--trajectory", "s", "--set", "a=1"], "command line (with --set): a: unknown key"),
+        (["--scenario", "s-flat", "--plant", "moon"], "--plant: must be one of mujoco, reference"),
     ],
 )
 def test_cli_run_scenario_errors_are_one_line(capsys, argv, expected):
     assert main(["run", *argv]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("ssmr run: error: ") and "\n" not in err and expected in err, err
+
+
+def test_cli_flags_override_the_scenario_they_are_given_with(capsys):
+    argv = ["run", "--scenario", "s-flat", "--plant", "reference", "--duration", "0.3"]
+    assert main([*argv, "--controller", "kinematic_pid", "--no-log", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    expected = load_scenario(
+        "s-flat", ["plant=reference", "duration_s=0.3", "controller.name=kinematic_pid"]
+    )
+    # s-flat's own gains are its controller's: a flag that changes the controller drops them
+    assert out["run_id"] == expected.run_id() and out["controller"] == "kinematic_pid"

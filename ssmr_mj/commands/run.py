@@ -1,74 +1,104 @@
-"""``ssmr run``: one closed-loop run, printed as a metrics table or one JSON object."""
+"""``ssmr run``: one run. Every run is a scenario: a base and overrides on it.
+
+The base is ``--scenario`` (a library name, a scenario file, or a run's ``.mcap`` log, which
+holds its scenario) or, without it, the default scenario. Each flag is an override of one
+scenario key (``FLAG_KEYS``; ``--help`` names it), applied before the ``--set`` items, and the
+result is validated as any scenario file is. So a flag run and the same scenario written as a
+file are the same run, with the same run id, metrics and log.
+"""
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
+import copy
 import json
-import math
 import signal
+from pathlib import Path
 from typing import Any
 
 from ssmr_mj.errors import ConfigError
-from ssmr_mj.metrics import METRIC_UNITS
-from ssmr_mj.params import RobotParams
-from ssmr_mj.plant_factory import PLANTS, make_plant
-from ssmr_mj.registry import create_controller, get_controller_class
-from ssmr_mj.runner import RunResult, run_closed_loop
-from ssmr_mj.trajectories import TRAJECTORIES, make_trajectory
+from ssmr_mj.plant_factory import PLANTS
+from ssmr_mj.scenario import (
+    Scenario,
+    apply_sets,
+    find_scenario_file,
+    read_toml,
+    scenario_from_dict,
+    set_key_path,
+)
+from ssmr_mj.scenario_run import finite_or_none, run_and_report
+from ssmr_mj.trajectories import TRAJECTORIES
+
+__all__ = ["FLAG_KEYS", "add_parser", "finite_or_none", "resolve_scenario", "run"]
+
+FLAG_KEYS = {
+    "controller": "controller.name",
+    "trajectory": "trajectory.kind",
+    "traj_param": "trajectory.<field>",
+    "plant": "plant",
+    "terrain": "terrain.preset",
+    "duration": "duration_s",
+    "lookahead": "lookahead_m",
+    "preset": "controller.gains.chassis.preset",
+    "gains": "controller.gains.<field>",
+    "start": "start.kind",
+    "friction": "robot.tyre_friction",
+    "assumed_friction": "controller.assumed_friction",
+    "physics_timestep": "physics_timestep_s",
+    "control_period": "control_period_s",
+    "seed": "seed",
+}
+"""Each ``ssmr run`` flag (its argparse ``dest``) -> the scenario key it overrides."""
+
+SCENARIO_ATTACHMENT = "scenario.toml"
+"""The attachment of a run's log that holds its resolved scenario."""
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     """Registers the ``run`` sub-command."""
     p = subparsers.add_parser(
-        "run", help="run one controller on one trajectory", description=__doc__
+        "run",
+        help="run one scenario (the default one, a file, a log's) with overrides",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+
+    def flag(name: str, help_text: str, **kwargs: Any) -> None:
+        dest = name.removeprefix("--").replace("-", "_")
+        p.add_argument(name, default=None, help=f"{help_text} [{FLAG_KEYS[dest]}]", **kwargs)
+
     p.add_argument(
-        "--controller",
+        "--scenario",
         default=None,
-        help="registry name (a module:Class path needs ssmr --import-controller)",
-    )
-    p.add_argument("--trajectory", default=None, help=f"one of: {', '.join(TRAJECTORIES)}")
-    p.add_argument(
-        "--scenario", default=None, metavar="NAME|PATH", help="run a scenario (ssmr scenarios)"
+        metavar="NAME|PATH|LOG.mcap",
+        help="the base scenario: a library name (ssmr scenarios), a file, or a run's log "
+        "(re-runs that run); default: the default scenario",
     )
     p.add_argument(
         "--set", action="append", default=[], metavar="KEY.PATH=VALUE", help="scenario override"
     )
-    p.add_argument(
-        "--plant", default="mujoco", help=f"one of: {', '.join(PLANTS)} (default mujoco)"
-    )
-    p.add_argument("--terrain", default=None, help="terrain name (MuJoCo plant)")
-    p.add_argument("--duration", type=float, default=None, help="s (default: the trajectory's)")
-    p.add_argument("--lookahead", type=float, default=0.3, help="L, m (default 0.3)")
-    p.add_argument("--preset", default=None, help="chassis ARC preset: tuned or paper")
-    p.add_argument("--gains", default=None, help="JSON object of gains fields")
-    p.add_argument(
-        "--traj-param", action="append", default=[], metavar="KEY=JSON", help="trajectory field"
-    )
-    p.add_argument("--start", default="trajectory", choices=("trajectory", "rest"))
-    p.add_argument(
-        "--friction",
-        type=float,
-        default=None,
-        help="true tyre-ground friction f_k (MuJoCo: of the whole ground)",
-    )
-    p.add_argument(
-        "--assumed-friction",
-        type=float,
-        default=None,
-        help="f_k the controllers are told (default: the true one)",
-    )
-    p.add_argument("--physics-timestep", type=float, default=None, help="s")
-    p.add_argument("--control-period", type=float, default=0.01, help="s (default 0.01)")
-    p.add_argument("--seed", type=int, default=0)
+    flag("--controller", "registry name (a module:Class path needs ssmr --import-controller)")
+    flag("--trajectory", f"one of: {', '.join(TRAJECTORIES)}")
+    flag("--traj-param", "a field of the trajectory, KEY=JSON", action="append", metavar="KEY=J")
+    flag("--plant", f"one of: {', '.join(PLANTS)}")
+    flag("--terrain", "terrain preset (MuJoCo plant)")
+    flag("--duration", "s (default: the trajectory's)", type=float)
+    flag("--lookahead", "L, m", type=float)
+    flag("--preset", "chassis ARC preset: tuned or paper")
+    flag("--gains", "JSON object of gains fields", metavar="JSON")
+    flag("--start", "trajectory or rest", choices=("trajectory", "rest"))
+    flag("--friction", "true tyre-ground friction f_k of the base ground", type=float)
+    flag("--assumed-friction", "f_k the controller is told (default: the true one)", type=float)
+    flag("--physics-timestep", "s", type=float)
+    flag("--control-period", "s", type=float)
+    flag("--seed", "seeds the controller and the encoder noise", type=int)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     add_log_arguments(p)
     p.set_defaults(func=run)
 
 
 def add_log_arguments(p: argparse.ArgumentParser) -> None:
-    """Adds --out, --no-log and --log-rate (shared with the batch commands)."""
+    """Adds --out, --no-log and --log-rate."""
     p.add_argument(
         "--out", default="logs", metavar="DIR", help="folder of the run's .mcap log (default logs)"
     )
@@ -84,37 +114,16 @@ def add_log_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def parse_json_object(text: str | None, what: str) -> dict[str, Any]:
-    """Returns the dict in ``text`` (None: empty); raises ConfigError on bad JSON."""
-    if not text:
-        return {}
+def parse_json_object(text: str, what: str) -> dict[str, Any]:
+    """Returns the dict in ``text``; raises ConfigError on bad JSON or another JSON type."""
     try:
         value = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise ConfigError(f"{what}: not valid JSON ({error.msg})") from None
+    except (json.JSONDecodeError, RecursionError) as error:
+        reason = error.msg if isinstance(error, json.JSONDecodeError) else "nested too deeply"
+        raise ConfigError(f"{what}: not valid JSON ({reason})") from None
     if not isinstance(value, dict):
         raise ConfigError(f"{what}: expected a JSON object")
     return value
-
-
-def controller_gains(name: str, preset: str | None, gains: dict[str, Any]) -> dict[str, Any]:
-    """Merges a chassis ``preset`` into ``gains`` for controllers that have a chassis block."""
-    if preset is None:
-        return gains
-    cls = get_controller_class(name)
-    gains_type = getattr(cls, "gains_type", None)
-    names = {f.name for f in dataclasses.fields(gains_type)} if gains_type else set()
-    if "chassis" not in names:
-        raise ConfigError(f"--preset: controller {name!r} has no chassis ARC")
-    chassis = dict(gains.get("chassis", {}))
-    chassis["preset"] = preset
-    return {**gains, "chassis": chassis}
-
-
-def preset_of(controller: Any) -> str | None:
-    """Returns the chassis preset a controller instance uses, or None."""
-    chassis = getattr(getattr(controller, "gains", None), "chassis", None)
-    return getattr(chassis, "preset", None)
 
 
 def trajectory_params(items: list[str]) -> dict[str, Any]:
@@ -126,176 +135,150 @@ def trajectory_params(items: list[str]) -> dict[str, Any]:
             raise ConfigError(f"--traj-param {item!r}: expected KEY=VALUE")
         try:
             out[key] = json.loads(text)
-        except json.JSONDecodeError:
+        except (json.JSONDecodeError, RecursionError):
             out[key] = text
     return out
 
 
-def finite_or_none(value: float) -> float | None:
-    """Returns ``value`` or None if it is not finite (JSON has no NaN)."""
-    return value if math.isfinite(value) else None
+def base_tables(name_or_path: str | None) -> tuple[dict[str, Any], str, str | None]:
+    """Returns (tables, source for messages, default name) of the base scenario.
+
+    Raises:
+        ConfigError: no such file or library name, a log without its scenario, bad TOML.
+    """
+    if name_or_path is None:
+        return {}, "command line", None
+    if name_or_path.endswith(".mcap"):
+        from ssmr_mj.mcaplog import open_log
+        from ssmr_mj.scenario import parse_toml
+
+        text = open_log(name_or_path).attachments().get(SCENARIO_ATTACHMENT)
+        if text is None:
+            raise ConfigError(f"{name_or_path}: the log holds no {SCENARIO_ATTACHMENT}")
+        raw = parse_toml(text.decode("utf-8", errors="replace"), f"{name_or_path}:scenario.toml")
+        return raw, f"{name_or_path} (its scenario)", None
+    path = find_scenario_file(name_or_path)
+    return read_toml(path), str(path), path.stem
 
 
-PLAIN_FLAG_KEYS = {
-    "controller": "controller.name",
-    "trajectory": "trajectory.kind",
-    "traj_param": "trajectory.<field>",
-    "plant": "plant",
-    "terrain": "terrain.preset",
-    "duration": "duration_s",
-    "lookahead": "lookahead_m",
-    "preset": "controller.gains.chassis.preset",
-    "gains": "controller.gains",
-    "start": "start.kind",
-    "friction": "robot.tyre_friction",
-    "assumed_friction": "controller.assumed_friction",
-    "physics_timestep": "physics_timestep_s",
-    "control_period": "control_period_s",
-    "seed": "seed",
-}
-"""Flags of a plain ``ssmr run`` -> the scenario key whose validation (bounds, types) they get."""
+def flag_overrides(args: argparse.Namespace, raw: dict[str, Any]) -> dict[str, Any]:
+    """Returns ``raw`` with every given flag applied as the override of its scenario key.
 
-
-def scenario_tables(args: argparse.Namespace) -> dict[str, Any]:
-    """Returns the scenario tables a plain ``ssmr run``'s flags mean (``PLAIN_FLAG_KEYS``)."""
-    gains = parse_json_object(args.gains, "--gains")
+    A flag that changes the controller (or the trajectory kind, or the terrain preset) starts
+    that table anew, as a batch does: the base's gains belong to its own controller.
+    """
+    out = copy.deepcopy(raw)
+    controller = out.setdefault("controller", {})
+    if args.controller is not None and args.controller != controller.get("name"):
+        out["controller"] = controller = {"name": args.controller}
+    if args.trajectory is not None:
+        trajectory = out.get("trajectory", {})
+        if args.trajectory != trajectory.get("kind", "s"):
+            out["trajectory"] = {"kind": args.trajectory}
+        else:
+            out["trajectory"] = {**trajectory, "kind": args.trajectory}
+    for key, value in trajectory_params(args.traj_param or []).items():
+        out.setdefault("trajectory", {})[key] = value
+    if args.terrain is not None:
+        out["terrain"] = {"preset": args.terrain}
+    if args.start is not None:
+        out["start"] = {"kind": args.start}
+    if args.gains is not None:
+        for key, value in parse_json_object(args.gains, "--gains").items():
+            controller.setdefault("gains", {})[key] = value
     if args.preset is not None:
-        chassis = gains.get("chassis", {})
-        gains = (
-            {**gains, "chassis": {**chassis, "preset": args.preset}}
+        gains = controller.setdefault("gains", {})
+        chassis = gains.get("chassis")
+        gains["chassis"] = (
+            {**chassis, "preset": args.preset}
             if isinstance(chassis, dict)
-            else gains
+            else {"preset": args.preset}
         )
-    controller: dict[str, Any] = {"name": args.controller, "gains": gains}
-    if args.assumed_friction is not None:
-        controller["assumed_friction"] = args.assumed_friction
-    tables: dict[str, Any] = {
-        "name": "command-line",
-        "plant": args.plant,
-        "seed": args.seed,
-        "lookahead_m": args.lookahead,
-        "control_period_s": args.control_period,
-        "trajectory": {"kind": args.trajectory, **trajectory_params(args.traj_param)},
-        "start": {"kind": args.start},
-        "terrain": {} if args.terrain is None else {"preset": args.terrain},
-        "controller": controller,
-    }
-    if args.duration is not None:
-        tables["duration_s"] = args.duration
-    if args.physics_timestep is not None:
-        tables["physics_timestep_s"] = args.physics_timestep
-    if args.friction is not None:
-        tables["robot"] = {"tyre_friction": args.friction}
-    return tables
+    scalars = (
+        "plant",
+        "duration",
+        "lookahead",
+        "friction",
+        "assumed_friction",
+        "physics_timestep",
+        "control_period",
+        "seed",
+    )
+    for dest in scalars:
+        value = getattr(args, dest)
+        if value is not None:
+            set_key_path(out, FLAG_KEYS[dest], value)
+    return out
 
 
-def _flag_for(message: str) -> str:
-    """Returns the message with its leading scenario key path named by the flag that set it."""
+def _given_flags(args: argparse.Namespace) -> list[str]:
+    return [dest for dest in FLAG_KEYS if getattr(args, dest) not in (None, [])]
+
+
+def _name_the_flag(message: str, given: list[str]) -> str:
+    """Returns the message with its leading key path named by the flag that set it, if any."""
     key = message.split(":", 1)[0]
-    for flag, path in PLAIN_FLAG_KEYS.items():
+    rest = message[len(key) :]
+    for dest in given:
+        path = FLAG_KEYS[dest]
         base = path.removesuffix(".<field>")
-        if key == base or key.startswith(base + ".") or key.startswith(base + "["):
-            option = "--" + flag.replace("_", "-")
-            if flag == "traj_param" and key.startswith("trajectory."):
-                return f"{option} {key.removeprefix('trajectory.')}{message[len(key) :]}"
-            if flag == "gains" and key.startswith("controller.gains."):
-                return f"{option} {key.removeprefix('controller.gains.')}{message[len(key) :]}"
-            return f"{option}{message[len(key) :]}"
+        if key == base or key.startswith((base + ".", base + "[")):
+            option = "--" + dest.replace("_", "-")
+            if path.endswith(".<field>") and key != base:
+                return f"{option} {key.removeprefix(base + '.')}{rest}"
+            return f"{option}{rest}"
     return message
 
 
-def check_plain_flags(args: argparse.Namespace) -> None:
-    """Validates a plain run's flags as the scenario they mean, before anything runs.
-
-    The scenario schema is the one source of every bound and type, so ``--seed -1``,
-    ``--duration inf`` or ``--gains '{"chassis": 5}'`` get the same one-line error as the
-    same value in a scenario file, naming the flag.
+def resolve_scenario(args: argparse.Namespace) -> Scenario:
+    """Returns the validated scenario that ``ssmr run``'s arguments mean.
 
     Raises:
-        ConfigError: one line naming the flag and what is allowed.
+        ConfigError: one line naming the flag (or the file, ``--set`` and key path) and what
+            is allowed.
     """
-    from ssmr_mj.scenario import scenario_from_dict
-
-    if args.log_rate < 1:
-        raise ConfigError(f"--log-rate: must be >= 1, got {args.log_rate}")
+    raw, source, stem = base_tables(args.scenario)
+    given = _given_flags(args)
     if args.preset is not None:
-        controller_gains(args.controller, args.preset, {})  # names --preset if it cannot apply
+        _check_has_chassis(args.controller or raw.get("controller", {}).get("name"))
     try:
-        scenario_from_dict(scenario_tables(args), source="command line")
+        raw = flag_overrides(args, raw)
     except ConfigError as error:
-        raise ConfigError(_flag_for(str(error).removeprefix("command line: "))) from None
-
-
-def execute(args: argparse.Namespace) -> tuple[RunResult, dict[str, Any]]:
-    """Builds everything from ``args`` and runs; returns the result and its description."""
-    trajectory = make_trajectory(args.trajectory, **trajectory_params(args.traj_param))
-    gains = controller_gains(args.controller, args.preset, parse_json_object(args.gains, "--gains"))
-    controller = create_controller(args.controller, gains)
-    nominal = RobotParams()
-    true_robot = nominal if args.friction is None else nominal.replace(tyre_friction=args.friction)
-    assumed = args.assumed_friction if args.assumed_friction is not None else args.friction
-    if assumed is not None:
-        nominal = nominal.replace(tyre_friction=assumed)
-    terrain = args.terrain
-    if args.friction is not None and args.plant == "mujoco":
-        # In MuJoCo the ground's friction is what a tyre feels (the ground has priority).
-        from ssmr_mj.terrain import make_terrain
-
-        base = make_terrain(terrain or "flat")
-        terrain = dataclasses.replace(base, friction_mu=args.friction)
-    plant = make_plant(
-        args.plant,
-        robot=true_robot,
-        terrain=terrain,
-        physics_timestep_s=args.physics_timestep,
-        control_period_s=args.control_period,
-    )
-    duration = args.duration if args.duration is not None else trajectory.default_duration_s
-    run_kwargs: dict[str, Any] = {
-        "duration_s": duration,
-        "lookahead_m": args.lookahead,
-        "start": args.start,
-        "seed": args.seed,
-        "controller_robot": nominal,
-        "record_internals": False,
-    }
-    log_path = None
-    if getattr(args, "no_log", True):
-        result = run_closed_loop(plant, controller, trajectory, **run_kwargs)
-    else:
-        from ssmr_mj.run_logging import default_log_path, log_run
-
-        if args.log_rate < 1:
-            raise ConfigError(f"--log-rate: must be >= 1, got {args.log_rate}")
-        log_path = default_log_path(args.controller, args.trajectory, args.out)
-        settings = {"cli": {k: v for k, v in vars(args).items() if k != "func"}}
+        raise ConfigError(f"{source}: {error}") from None
+    if args.set:
         try:
-            result = log_run(
-                log_path,
-                plant,
-                controller,
-                trajectory,
-                plot_every=args.log_rate,
-                settings_extra=settings,
-                **run_kwargs,
-            )
-        except BaseException:
-            # default_log_path reserved the name with an empty file: drop it if nothing was
-            # written (a log with data stays, with its failure status).
-            if log_path.exists() and log_path.stat().st_size == 0:
-                log_path.unlink()
-            raise
-    about = {
-        "controller": args.controller,
-        "trajectory": args.trajectory,
-        "plant": args.plant,
-        "terrain": args.terrain,
-        "preset": preset_of(controller),
-        "lookahead_m": args.lookahead,
-    }
-    if log_path is not None:
-        about["log"] = str(log_path)
-    return result, about
+            raw = apply_sets(raw, args.set)
+        except ConfigError as error:
+            raise ConfigError(f"{source}: {error}") from None
+    if stem is None and "name" not in raw:
+        kind = raw.get("trajectory", {}).get("kind", "s")
+        stem = kind if isinstance(kind, str) and kind in TRAJECTORIES else "run"
+    label = source if not args.set else f"{source} (with --set)"
+    try:
+        return scenario_from_dict(raw, source="", name=stem)
+    except ConfigError as error:
+        message = str(error).removeprefix(": ")
+        named = _name_the_flag(message, given)
+        if named != message:  # a flag set the bad value: name the flag alone
+            raise ConfigError(named) from None
+        raise ConfigError(f"{label}: {message}") from None
+
+
+def _check_has_chassis(name: Any) -> None:
+    """Refuses ``--preset`` for a controller without a chassis ARC (names the flag)."""
+    import dataclasses
+
+    from ssmr_mj.registry import get_controller_class
+
+    if not isinstance(name, str):
+        name = "coordinated_arc"  # the default scenario's controller
+    try:
+        gains_type = getattr(get_controller_class(name), "gains_type", None)
+    except ConfigError:
+        return  # an unknown name is reported as --controller's error
+    fields = {f.name for f in dataclasses.fields(gains_type)} if gains_type else set()
+    if "chassis" not in fields:
+        raise ConfigError(f"--preset: controller {name!r} has no chassis ARC")
 
 
 def _sigterm_as_interrupt(signum: int, frame: Any) -> None:
@@ -303,35 +286,23 @@ def _sigterm_as_interrupt(signum: int, frame: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Runs and prints the metrics (SIGTERM ends the run like Ctrl-C: the log closes)."""
-    if args.scenario is None:
-        if args.set:
-            raise ConfigError("--set: only with --scenario")
-        if args.controller is None or args.trajectory is None:
-            raise ConfigError("--controller and --trajectory are required without --scenario")
-        check_plain_flags(args)
-    if not args.no_log:
-        from ssmr_mj.paths import check_output_dir
+    """Resolves the scenario, runs it and prints the outcome (SIGTERM ends it like Ctrl-C).
 
-        check_output_dir(args.out)
+    Returns:
+        0 if the run completed, 1 if it diverged or failed.
+    """
+    from ssmr_mj.paths import check_output_dir
+
+    if args.log_rate < 1:
+        raise ConfigError(f"--log-rate: must be >= 1, got {args.log_rate}")
+    scenario = resolve_scenario(args)
+    out_dir = None if args.no_log else Path(check_output_dir(args.out))
     try:
         previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     except ValueError:  # not the main thread: leave signals alone
         previous = None
     try:
-        if args.scenario is not None:
-            from ssmr_mj.scenario_run import run_from_cli_args
-
-            return run_from_cli_args(args)
-        result, about = execute(args)
+        return run_and_report(scenario, as_json=args.json, out_dir=out_dir, log_rate=args.log_rate)
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
-    if args.json:
-        out = {**about, **{k: finite_or_none(v) for k, v in result.metrics.items()}}
-        print(json.dumps(out, sort_keys=False))
-        return 0
-    print(", ".join(f"{k}={v}" for k, v in about.items() if v is not None))
-    for key, value in result.metrics.items():
-        print(f"  {key:<28} {value:12.4e}  {METRIC_UNITS.get(key, '')}")
-    return 0
