@@ -16,28 +16,28 @@ import tempfile
 import time
 from pathlib import Path
 
-from ssmr_mj.params import RobotParams
-from ssmr_mj.plant_factory import make_plant
-from ssmr_mj.registry import create_controller
 from ssmr_mj.replay import load_run, metrics_from_log
-from ssmr_mj.run_logging import log_run
-from ssmr_mj.runner import run_closed_loop
+from ssmr_mj.scenario import scenario_from_dict
+from ssmr_mj.scenario_logging import scenario_logger
+from ssmr_mj.scenario_run import run_scenario
 from ssmr_mj.trajectories import make_trajectory
 
 
 def one_run(duration: float, folder: Path, log_rate: int | None) -> tuple[float, object]:
-    trajectory = make_trajectory("figure8")
-    plant = make_plant("mujoco", robot=RobotParams())
-    controller = create_controller("coordinated_arc", None)
-    kwargs = {"duration_s": duration, "controller_robot": RobotParams(), "record_internals": False}
+    """Runs the scenario once (the one run path, as ``ssmr run`` does); returns (CPU s, result)."""
+    scenario = scenario_from_dict(
+        {"duration_s": duration, "trajectory": {"kind": "figure8"}, "plant": "mujoco"}
+    )
+    factory = None
+    if log_rate is not None:
+        path = folder / f"run_{log_rate}.mcap"
+        path.unlink(missing_ok=True)  # logs are never overwritten: each repeat starts anew
+        factory = scenario_logger(path, plot_every=log_rate)
     # CPU time of this process: on these shared machines wall time also counts the neighbours.
     start = time.process_time()
-    if log_rate is None:
-        result = run_closed_loop(plant, controller, trajectory, **kwargs)
-    else:
-        path = folder / f"run_{log_rate}.mcap"
-        result = log_run(path, plant, controller, trajectory, plot_every=log_rate, **kwargs)
-    return time.process_time() - start, result
+    outcome = run_scenario(scenario, logger_factory=factory)
+    assert outcome.status == "completed", outcome.reason
+    return time.process_time() - start, outcome.result
 
 
 def main() -> None:

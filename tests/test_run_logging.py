@@ -12,13 +12,13 @@ from mcap.reader import make_reader
 
 from ssmr_mj import cli
 from ssmr_mj.controller import Controller
-from ssmr_mj.errors import PhysicsError
 from ssmr_mj.mcaplog import open_log, schemas
 from ssmr_mj.mcaplog.validate import errors
-from ssmr_mj.plant_factory import make_plant
-from ssmr_mj.registry import create_controller
-from ssmr_mj.run_logging import EXTRA_CHANNELS, log_run
-from ssmr_mj.trajectories import make_trajectory
+from ssmr_mj.registry import allow_import
+from ssmr_mj.run_logging import EXTRA_CHANNELS
+from ssmr_mj.scenario import scenario_from_dict
+from ssmr_mj.scenario_logging import scenario_logger
+from ssmr_mj.scenario_run import run_scenario
 
 FOXGLOVE = Path(__file__).parent / "data" / "foxglove"
 PUBLISHED = {
@@ -196,11 +196,20 @@ class _Explodes(Controller):
 
 def _explode(tmp_path, interrupt):
     path = tmp_path / "x.mcap"
-    plant = make_plant("reference")
-    trajectory = make_trajectory("line")
-    error = KeyboardInterrupt if interrupt else PhysicsError
-    with pytest.raises(error):
-        log_run(path, plant, _Explodes(interrupt), trajectory, duration_s=1.0)
+    allow_import("test_run_logging:_Explodes")
+    scenario = scenario_from_dict(
+        {
+            "plant": "reference",
+            "duration_s": 1.0,
+            "trajectory": {"kind": "line"},
+            "controller": {"name": "test_run_logging:_Explodes", "gains": {"interrupt": interrupt}},
+        }
+    )
+    if interrupt:
+        with pytest.raises(KeyboardInterrupt):
+            run_scenario(scenario, logger_factory=scenario_logger(path))
+    else:
+        assert run_scenario(scenario, logger_factory=scenario_logger(path)).status == "diverged"
     return path
 
 
@@ -226,10 +235,8 @@ def test_ctrl_c_closes_the_log_as_interrupted(tmp_path):
 
 
 def test_heightfield_terrain_is_attached_and_drawn(tmp_path):
-    path = tmp_path / "rough.mcap"
-    plant = make_plant("mujoco", terrain="iso-c")
-    controller = create_controller("kinematic_pid", None)
-    log_run(path, plant, controller, make_trajectory("line"), duration_s=0.2)
+    out = _run_cli(tmp_path, "--terrain", "iso-c", "--duration", "0.2")
+    (path,) = out.glob("*.mcap")
     log = open_log(path)
     files = log.attachments()
     heights = np.load(io.BytesIO(files["terrain_heights.npz"]))
