@@ -401,8 +401,6 @@ def _run(args: argparse.Namespace) -> int:
         f"skipped {len(report.skipped)} in {report.wall_s:.1f} s; folder {out}\n"
     )
     records = {t.run_id: read_record(out, t.run_id) for t in report.tasks}
-    lookahead_text = "scenarios' own" if lookahead is None else f"{lookahead:g} m"
-    length = " (--quick: S 5 s, figure-eight 20 s)" if args.quick else ""
     for (plant, path), row in paper_cells(report.tasks).items():
         caption = dict(PATHS)[path]
         rows = {}
@@ -414,7 +412,11 @@ def _run(args: argparse.Namespace) -> int:
                 status = "no record" if record is None else record.get("status", "failed")
                 reason = "" if record is None else record.get("reason", "")
                 notes.append(f"  {label}: {status}: {reason} (run {task.run_id})")
-        title = f"{caption}; plant={plant}, preset={args.preset}, L={lookahead_text}{length}"
+        scenario = next(iter(row.values())).scenario
+        title = (
+            f"{caption}; plant={plant}, preset={args.preset}, L={scenario.lookahead_m:g} m, "
+            f"{scenario.resolved_duration_s():g} s"
+        )
         print(format_table(path, title, rows))
         for line in notes:
             print(line)
