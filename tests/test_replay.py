@@ -1,4 +1,4 @@
-"""Replay from a log alone: exact metrics, exact re-simulation, plots, video, killed runs."""
+"""Replay from a log alone: exact metrics, plots, video, killed runs (--verify: test_verify.py)."""
 
 import contextlib
 import io
@@ -12,8 +12,6 @@ import time
 from pathlib import Path
 
 import pytest
-from mcap.reader import make_reader
-from mcap.writer import CompressionType, Writer
 
 from ssmr_mj import cli
 from ssmr_mj.errors import ConfigError
@@ -68,57 +66,8 @@ def test_metrics_api_equals_the_run_result(tmp_path):
     run = load_run(tmp_path / "s.mcap")
     assert (run.t_s == result.series["t_s"]).all()
     assert (run.motor_torque_nm == result.series["motor_torque_nm"]).all()
-    with pytest.raises(ConfigError, match="not supported for the reference plant"):
-        verify_run(run)
-
-
-def test_verify_passes_on_the_untouched_log(figure8):
-    path, _ = figure8
-    rc, text = _main(["replay", str(path), "--verify"])
-    assert rc == 0, text
-    assert (
-        "bit-identical: 250 control periods" in text and "4 logged states" in text
-    )  # 0, 1, 2 s and the end
-
-
-def _copy_altering_command(src, dst, at_ns, delta):
-    """Copies an MCAP log, adding ``delta`` N m to the fl torque of /command at ``at_ns``."""
-    with open(src, "rb") as f, open(dst, "wb") as out:
-        reader = make_reader(f)
-        writer = Writer(out, compression=CompressionType.ZSTD)
-        writer.start()
-        schema_ids, channel_ids = {}, {}
-        summary = reader.get_summary()
-        for sid, schema in summary.schemas.items():
-            schema_ids[sid] = writer.register_schema(schema.name, schema.encoding, schema.data)
-        for cid, channel in summary.channels.items():
-            channel_ids[cid] = writer.register_channel(
-                channel.topic, channel.message_encoding, schema_ids[channel.schema_id]
-            )
-        for _, channel, message in reader.iter_messages(log_time_order=False):
-            data = message.data
-            if channel.topic == "/command" and message.log_time == at_ns:
-                body = json.loads(data)
-                body["motor_torque_cmd_nm"][0] += delta
-                data = json.dumps(body).encode()
-            writer.add_message(channel_ids[channel.id], message.log_time, data, message.log_time)
-        for record in reader.iter_metadata():
-            writer.add_metadata(record.name, dict(record.metadata))
-        for a in reader.iter_attachments():
-            writer.add_attachment(a.create_time, a.log_time, a.name, a.media_type, a.data)
-        writer.finish()
-
-
-def test_verify_fails_on_altered_commands_and_names_the_time(figure8, tmp_path):
-    path, _ = figure8
-    altered = tmp_path / "altered.mcap"
-    _copy_altering_command(path, altered, 1_230_000_000, 1e-6)  # 1 uN m at t = 1.23 s
-    rc, text = _main(["replay", str(altered), "--verify"])
-    assert rc == 1
-    # The command at 1.23 s acts over the next period: the pose differs from t = 1.24 s.
-    assert "DIVERGES at t = 1.240 s" in text and "chassis x, y" in text
-    result = verify_run(altered)
-    assert not result.identical and result.first_mismatch_s == pytest.approx(1.24)
+    with pytest.raises(ConfigError, match="no scenario.toml attachment"):
+        verify_run(run)  # tests/test_verify.py: --verify re-runs logged scenarios
 
 
 def test_plots_are_written(figure8, tmp_path):
@@ -171,8 +120,8 @@ def test_sigkill_mid_run_then_recover_then_replay(tmp_path):
     out = tmp_path / "logs"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     child = subprocess.Popen(
-        [*SSMR, "run", "--controller", "coordinated_arc", "--trajectory", "figure8"]
-        + ["--duration", "120", "--out", str(out)],
+        [*SSMR, "run", "--scenario", "figure8-flat", "--set", "duration_s=120"]
+        + ["--out", str(out)],
         env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,

@@ -98,24 +98,3 @@ def test_resume_reruns_exactly_the_run_whose_log_is_torn(batch_out, tmp_path):
     )
     assert ran == [torn] and is_run_complete(out, torn)
     assert Path(resumed.files["csv"]).read_text() == Path(report.files["csv"]).read_text()
-
-
-def test_mujoco_scenario_log_verifies_and_events_stop_verify_cleanly(tmp_path, capsys):
-    def run_and_verify(name, sets):
-        folder = tmp_path / str(len(list(tmp_path.iterdir())))
-        argv = ["run", "--scenario", name, "--out", str(folder), "--json"]
-        assert main([*argv, *[a for s in sets for a in ("--set", s)]]) == 0
-        log = json.loads(capsys.readouterr().out)["log"]
-        rc = main(["replay", log, "--verify"])
-        captured = capsys.readouterr()
-        return rc, captured.out + captured.err
-
-    rc, text = run_and_verify("s-flat", ["duration_s=0.6"])
-    assert rc == 0 and text.startswith("bit-identical: 60 control periods"), text
-    rc, text = run_and_verify("s-payload-step", ["duration_s=0.6", "events[0].t_s=0.3"])
-    assert rc == 0, text
-    assert text.startswith("bit-identical until the first scenario event: 30 control periods")
-    assert "stopped at t = 0.300 s: scenario event payload_step" in text
-    assert "--verify cannot re-simulate scenario events" in text and "DIVERGES" not in text
-    rc, text = run_and_verify("s-payload-step", ["duration_s=0.3", "events[0].t_s=0.0"])
-    assert rc == 2 and "--verify: cannot re-simulate this run: scenario event payload_step" in text

@@ -3,9 +3,10 @@
 Every action works from the log alone: ``--metrics`` recomputes the metrics from the logged
 series (and says whether they equal the ones the run recorded), ``--plot DIR`` draws the
 Figures 7-10 style plots plus wheel torques and parameter estimates, ``--video FILE`` renders
-the run offscreen (.gif, or .mp4 with ffmpeg), ``--verify`` re-simulates from the logged model,
-states and commands and reports whether the trajectory is bit-identical or where it first
-diverges. With no action, ``--metrics``. A truncated (killed) log is used as far as it goes.
+the run offscreen (.gif, or .mp4 with ffmpeg), ``--verify`` re-runs the logged scenario
+(events and faults included) with the logged commands and reports whether the plant is
+bit-identical to the log or the first period that differs (exit 1). With no action,
+``--metrics``. A truncated (killed) log is used as far as it goes.
 """
 
 from __future__ import annotations
@@ -38,7 +39,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--speed", type=float, default=1.0, help="simulated seconds per video second (1)"
     )
-    p.add_argument("--verify", action="store_true", help="re-simulate and compare bit for bit")
+    p.add_argument(
+        "--verify",
+        action="store_true",
+        help="re-run the logged scenario with the logged commands and compare bit for bit",
+    )
     p.set_defaults(func=run)
 
 
