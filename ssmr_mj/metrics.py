@@ -22,6 +22,8 @@ Definitions (see docs/metrics.md for the why):
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -37,6 +39,58 @@ def _rms(x: np.ndarray) -> float:
 
 def _max_abs(x: np.ndarray) -> float:
     return float(np.max(np.abs(x))) if x.size else math.nan
+
+
+def derived_series(
+    series: Mapping[str, np.ndarray], robot: RobotParams, lookahead_m: float
+) -> dict[str, np.ndarray]:
+    """Returns what follows from the per-period record: the applied torque, o_z and its error.
+
+    Args:
+        series: the record's series by name (``ssmr_mj.record.split``).
+        robot: parameters (the torque limit).
+        lookahead_m: L, m.
+
+    Returns:
+        ``motor_torque_nm`` (n, 4), the command after the limit; ``tracked_point_m`` (n, 2),
+        o_z; ``error_m`` (n, 2), o_z - o_d.
+    """
+    lim = robot.motor_torque_limit_nm
+    pose = series["pose"]
+    phi = pose[:, 2]
+    tracked = pose[:, :2] + lookahead_m * np.stack((np.cos(phi), np.sin(phi)), axis=1)
+    return {
+        "motor_torque_nm": np.clip(series["motor_torque_cmd_nm"], -lim, lim),
+        "tracked_point_m": tracked,
+        "error_m": tracked - series["reference_pos_m"],
+    }
+
+
+def metrics_of_series(
+    series: Mapping[str, np.ndarray], robot: RobotParams, lookahead_m: float, **options: Any
+) -> dict[str, float]:
+    """Returns ``compute_metrics`` of a run's series (the record's names, ``ssmr_mj.record``).
+
+    The one place that maps the record to the metrics' inputs: the runner and ``ssmr replay``
+    both call it, so a log re-scores to the run's own metrics bit for bit.
+    """
+    applied = series.get("motor_torque_nm")
+    if applied is None:
+        applied = derived_series(series, robot, lookahead_m)["motor_torque_nm"]
+    return compute_metrics(
+        t_s=series["t_s"],
+        pose=series["pose"],
+        body_velocity=series["body_velocity"],
+        wheel_speed_radps=series["wheel_speed_radps"],
+        motor_torque_nm=applied,
+        reference_pos_m=series["reference_pos_m"],
+        reference_vel_mps=series["reference_vel_mps"],
+        reference_acc_mps2=series["reference_acc_mps2"],
+        robot=robot,
+        lookahead_m=lookahead_m,
+        motor_speed_radps=series["motor_speed_radps"],
+        **options,
+    )
 
 
 def compute_metrics(

@@ -47,6 +47,7 @@ from ssmr_mj.mcaplog import schemas as _schemas
 from ssmr_mj.observation import Observation
 from ssmr_mj.params import WHEELS, RobotParams
 from ssmr_mj.plant import InitialState, Plant
+from ssmr_mj.record import PERIOD_RECORD, RECORD_WIDTH, fill_row
 from ssmr_mj.runner import RunResult, StepCallback, run_closed_loop
 
 LOG_FORMAT_VERSION = 1
@@ -70,21 +71,12 @@ TERRAIN_ATTACHMENT = "terrain.json"
 HEIGHTS_ATTACHMENT = "terrain_heights.npz"
 """Attachment (heightfield terrains): ``xs`` (ncol,), ``ys`` (nrow,), ``z`` (nrow, ncol), m."""
 
-REPLAY_FIELDS: tuple[tuple[str, int, str], ...] = (
-    ("t_s", 1, "the plant's time, s (log_time is rounded to ns)"),
-    ("pose", 3, "x m, y m, yaw rad (unwrapped)"),
-    ("body_velocity", 3, "v_x m/s, v_y m/s, omega rad/s"),
-    ("wheel_speed_radps", 4, "wheel speeds, rad/s"),
-    ("motor_speed_radps", 4, "motor speeds, rad/s"),
-    ("wheel_normal_load_n", 4, "normal loads (period means), N"),
-    ("motor_torque_cmd_nm", 4, "the controller's command (before the limit), N m"),
-    ("reference_pos_m", 2, "reference point o_d, m"),
-    ("reference_vel_mps", 2, "its velocity, m/s"),
-    ("reference_acc_mps2", 2, "its acceleration, m/s^2"),
+REPLAY_FIELDS: tuple[tuple[str, int, str], ...] = tuple(
+    (f.name, f.width, f"{f.doc}, {f.unit}") for f in PERIOD_RECORD
 )
-"""``/replay`` layout: (name, length, description), in the order of the float64 vector."""
+"""``/replay`` layout: the per-period record (``ssmr_mj.record``), (name, length, description)."""
 
-REPLAY_WIDTH = sum(length for _, length, _ in REPLAY_FIELDS)
+REPLAY_WIDTH = RECORD_WIDTH
 """Numbers per ``/replay`` message."""
 
 TRACKING_NAMES: tuple[tuple[str, str], ...] = (
@@ -588,16 +580,7 @@ class RunRecorder:
         p, v, a = self.trajectory.sample(t)
         put("/command", t_ns, *self._command.encode((command,)))
         r = self._replay
-        r[0] = t
-        r[1:4] = obs.pose
-        r[4:7] = obs.body_velocity
-        r[7:11] = obs.wheel_speed_radps
-        r[11:15] = obs.motor_speed_radps
-        r[15:19] = obs.wheel_normal_load_n
-        r[19:23] = command
-        r[23:25] = p
-        r[25:27] = v
-        r[27:29] = a
+        fill_row(r, obs, command, (p, v, a))  # the runner's own row: bit for bit
         put("/replay", t_ns, b'{"f64le_base64":"' + base64.b64encode(r.tobytes()) + b'"}')
         if k % self.plot_every:
             return

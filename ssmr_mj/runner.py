@@ -20,10 +20,11 @@ import numpy as np
 
 from ssmr_mj.controller import ControlContext, Controller, Trajectory
 from ssmr_mj.errors import ConfigError
-from ssmr_mj.metrics import compute_metrics
+from ssmr_mj.metrics import derived_series, metrics_of_series
 from ssmr_mj.observation import Observation
 from ssmr_mj.params import RobotParams
 from ssmr_mj.plant import InitialState, Plant
+from ssmr_mj.record import RECORD_WIDTH, fill_row, split
 from ssmr_mj.trajectories import initial_state_on_trajectory
 
 StepCallback = Callable[[float, Observation, np.ndarray, dict[str, Any]], None]
@@ -78,11 +79,10 @@ def run_closed_loop(
             ``internals.<name>``.
 
     Returns:
-        A ``RunResult``. ``series`` holds t_s (n,), pose (n, 3), body_velocity (n, 3),
-        tracked_point_m (n, 2), reference_pos_m / reference_vel_mps / reference_acc_mps2
-        (n, 2), error_m (n, 2), wheel_speed_radps, motor_speed_radps, wheel_normal_load_n,
-        motor_torque_cmd_nm (the controller's output) and motor_torque_nm (after the limit),
-        each (n, 4), and the internals.
+        A ``RunResult``. ``series`` holds the per-period record (``ssmr_mj.record``:
+        ``PERIOD_RECORD``'s names, (n,) or (n, width)), what the metrics derive from it
+        (``ssmr_mj.metrics.derived_series``: motor_torque_nm after the limit,
+        tracked_point_m, error_m) and the internals.
     """
     if not duration_s > 0:
         raise ConfigError(f"duration_s: must be > 0, got {duration_s}")
@@ -105,29 +105,13 @@ def run_closed_loop(
             rng=np.random.default_rng(seed),
         )
     )
-    t_arr = np.empty(n)
-    pose = np.empty((n, 3))
-    vel = np.empty((n, 3))
-    ref = np.empty((n, 6))
-    wheel = np.empty((n, 4))
-    motor = np.empty((n, 4))
-    load = np.empty((n, 4))
-    cmd = np.empty((n, 4))
-    lim = plant.robot.motor_torque_limit_nm
+    rows = np.empty((n, RECORD_WIDTH))  # the per-period record (ssmr_mj.record), one row each
     want_internals = record_internals or on_step is not None
     internals: list[dict[str, Any]] = []
     for k in range(n):
         t = obs.t_s
         command = controller.step(t, obs)
-        p, v, a = trajectory.sample(t)
-        t_arr[k] = t
-        pose[k] = obs.pose
-        vel[k] = obs.body_velocity
-        ref[k, 0:2], ref[k, 2:4], ref[k, 4:6] = p, v, a
-        wheel[k] = obs.wheel_speed_radps
-        motor[k] = obs.motor_speed_radps
-        load[k] = obs.wheel_normal_load_n
-        cmd[k] = command
+        fill_row(rows[k], obs, command, trajectory.sample(t))
         if want_internals:
             inner = controller.internals()
             if record_internals:
@@ -135,40 +119,12 @@ def run_closed_loop(
             if on_step is not None:
                 on_step(t, obs, command, inner)
         obs = plant.step(command)
-    applied = np.clip(cmd, -lim, lim)
-    phi = pose[:, 2]
-    tracked = pose[:, :2] + lookahead_m * np.stack((np.cos(phi), np.sin(phi)), axis=1)
-    series: dict[str, np.ndarray] = {
-        "t_s": t_arr,
-        "pose": pose,
-        "body_velocity": vel,
-        "tracked_point_m": tracked,
-        "reference_pos_m": ref[:, 0:2],
-        "reference_vel_mps": ref[:, 2:4],
-        "reference_acc_mps2": ref[:, 4:6],
-        "error_m": tracked - ref[:, 0:2],
-        "wheel_speed_radps": wheel,
-        "motor_speed_radps": motor,
-        "wheel_normal_load_n": load,
-        "motor_torque_cmd_nm": cmd,
-        "motor_torque_nm": applied,
-    }
+    series = split(rows)
+    series.update(derived_series(series, plant.robot, lookahead_m))
     if internals:
         for name in internals[0]:
             series[f"internals.{name}"] = np.array([row[name] for row in internals], dtype=float)
-    metrics = compute_metrics(
-        t_s=t_arr,
-        pose=pose,
-        body_velocity=vel,
-        wheel_speed_radps=wheel,
-        motor_torque_nm=applied,
-        reference_pos_m=ref[:, 0:2],
-        reference_vel_mps=ref[:, 2:4],
-        reference_acc_mps2=ref[:, 4:6],
-        robot=plant.robot,
-        lookahead_m=lookahead_m,
-        motor_speed_radps=motor,
-    )
+    metrics = metrics_of_series(series, plant.robot, lookahead_m)
     info = {
         "lookahead_m": lookahead_m,
         "control_period_s": ts,

@@ -10,8 +10,8 @@
     run.series("/controller")  # any topic, through ssmr_mj.mcaplog.open_log
 
 The arrays come from ``/replay``, which ``ssmr_mj.run_logging`` writes bit-exact every control
-period (``REPLAY_FIELDS``), so they equal the arrays the run itself scored; ``/command`` (also
-exact) is what ``--verify`` replays.
+period (the record of ``ssmr_mj.record.PERIOD_RECORD``), so they equal the arrays the run
+itself scored; ``/command`` (also exact) is what ``--verify`` replays.
 """
 
 from __future__ import annotations
@@ -30,24 +30,21 @@ import numpy as np
 from ssmr_mj.errors import ConfigError
 from ssmr_mj.mcaplog import LogFile, TruncatedLogWarning, open_log
 from ssmr_mj.mcaplog.errors import LogFileError, decoding
+from ssmr_mj.metrics import derived_series
 from ssmr_mj.params import RobotParams
+from ssmr_mj.record import RECORD_WIDTH, split
 from ssmr_mj.replay.fastread import read_topics
-from ssmr_mj.run_logging import REPLAY_FIELDS, REPLAY_WIDTH, SETTINGS_ATTACHMENT
+from ssmr_mj.run_logging import SETTINGS_ATTACHMENT
 
 REPLAY_TOPIC = "/replay"
 """The bit-exact per-period channel the arrays come from."""
 
 
 def _columns(messages: list[dict[str, Any]]) -> dict[str, np.ndarray]:
-    """Decodes ``/replay`` messages into (n,) or (n, k) arrays by ``REPLAY_FIELDS`` name."""
+    """Decodes ``/replay`` messages into the record's series (``ssmr_mj.record.split``)."""
     raw = b"".join(base64.b64decode(m["f64le_base64"]) for m in messages)
-    table = np.frombuffer(raw, dtype="<f8").astype(float).reshape(len(messages), REPLAY_WIDTH)
-    out: dict[str, np.ndarray] = {}
-    start = 0
-    for name, length, _ in REPLAY_FIELDS:
-        out[name] = table[:, start] if name == "t_s" else table[:, start : start + length]
-        start += length
-    return out
+    table = np.frombuffer(raw, dtype="<f8").astype(float)
+    return split(table.reshape(len(messages), RECORD_WIDTH))
 
 
 @dataclass
@@ -60,16 +57,8 @@ class RunData:
         stop_reason: why reading stopped ("" for a complete file).
         settings: the ``run.json`` attachment (``{}`` if absent).
         metadata: metadata records by name (``run``, ``status``, ``recovery``...).
-        t_s: (n,) the plant's time at each period, s.
-        pose: (n, 3) x m, y m, yaw rad.
-        body_velocity: (n, 3) v_x m/s, v_y m/s, omega rad/s.
-        wheel_speed_radps: (n, 4) wheel speeds, rad/s.
-        motor_speed_radps: (n, 4) motor speeds, rad/s.
-        wheel_normal_load_n: (n, 4) normal loads, N.
-        motor_torque_cmd_nm: (n, 4) the controller's command, N m (before the limit).
-        reference_pos_m: (n, 2) o_d, m.
-        reference_vel_mps: (n, 2) its velocity, m/s.
-        reference_acc_mps2: (n, 2) its acceleration, m/s^2.
+        record: the per-period record by name (``ssmr_mj.record.PERIOD_RECORD``: ``t_s``,
+            ``pose``, ...), each also an attribute (``run.pose``).
         recorded_metrics: the metrics the run computed (``/metrics``), None if it did not
             complete.
     """
@@ -79,18 +68,16 @@ class RunData:
     stop_reason: str
     settings: dict[str, Any]
     metadata: dict[str, dict[str, str]]
-    t_s: np.ndarray
-    pose: np.ndarray
-    body_velocity: np.ndarray
-    wheel_speed_radps: np.ndarray
-    motor_speed_radps: np.ndarray
-    wheel_normal_load_n: np.ndarray
-    motor_torque_cmd_nm: np.ndarray
-    reference_pos_m: np.ndarray
-    reference_vel_mps: np.ndarray
-    reference_acc_mps2: np.ndarray
+    record: dict[str, np.ndarray]
     recorded_metrics: dict[str, float] | None
     _log: LogFile | None = field(default=None, repr=False)
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        """Returns the record's series ``name`` (``run.t_s``, ``run.pose``, ...)."""
+        record = self.__dict__.get("record")
+        if record is not None and name in record:
+            return record[name]
+        raise AttributeError(f"{type(self).__name__} has no attribute {name!r}")
 
     @property
     def n(self) -> int:
@@ -119,14 +106,12 @@ class RunData:
     @property
     def motor_torque_nm(self) -> np.ndarray:
         """(n, 4) applied torques: the command clipped to the motor limit, as the plant does."""
-        lim = self.robot.motor_torque_limit_nm
-        return np.clip(self.motor_torque_cmd_nm, -lim, lim)
+        return derived_series(self.record, self.robot, self.lookahead_m)["motor_torque_nm"]
 
     @property
     def tracked_point_m(self) -> np.ndarray:
         """(n, 2) the tracked point o_z = CoM + L (cos phi, sin phi), m."""
-        phi = self.pose[:, 2]
-        return self.pose[:, :2] + self.lookahead_m * np.stack((np.cos(phi), np.sin(phi)), 1)
+        return derived_series(self.record, self.robot, self.lookahead_m)["tracked_point_m"]
 
     @property
     def log(self) -> LogFile:
@@ -187,7 +172,7 @@ def load_run(path: str | os.PathLike[str]) -> RunData:
         stop_reason=read.stop_reason,
         settings=settings,
         metadata=metadata,
+        record=columns,
         recorded_metrics=recorded,
         _log=log,
-        **columns,
     )

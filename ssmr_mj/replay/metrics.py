@@ -5,30 +5,18 @@ from __future__ import annotations
 import math
 import os
 
-from ssmr_mj.metrics import compute_metrics
+from ssmr_mj.metrics import metrics_of_series
 from ssmr_mj.replay.data import RunData, load_run
 
 
 def metrics_from_run(run: RunData) -> dict[str, float]:
-    """Returns ``ssmr_mj.metrics.compute_metrics`` of the logged series.
+    """Returns the metrics of the logged record (``ssmr_mj.metrics.metrics_of_series``).
 
     The inputs are the bit-exact per-period channels and ``run.json``'s robot and lookahead,
     arranged exactly as ``run_closed_loop`` arranges its own arrays, so a completed run's
     result equals the metrics it printed (``==``, not approximately).
     """
-    return compute_metrics(
-        t_s=run.t_s,
-        pose=run.pose,
-        body_velocity=run.body_velocity,
-        wheel_speed_radps=run.wheel_speed_radps,
-        motor_torque_nm=run.motor_torque_nm,
-        reference_pos_m=run.reference_pos_m,
-        reference_vel_mps=run.reference_vel_mps,
-        reference_acc_mps2=run.reference_acc_mps2,
-        robot=run.robot,
-        lookahead_m=run.lookahead_m,
-        motor_speed_radps=run.motor_speed_radps,
-    )
+    return metrics_of_series(run.record, run.robot, run.lookahead_m)
 
 
 def metrics_from_log(path: str | os.PathLike[str]) -> dict[str, float]:
