@@ -260,7 +260,11 @@ def _execute(
         (out / "logs").mkdir(parents=True, exist_ok=True)
         write_manifest(out / "manifest.json", manifest)
         if report.skipped:
-            bar.write(f"resume: {len(report.skipped)} of {len(tasks)} runs already complete")
+            # stderr, like the bar: stdout holds only the summary (docs/batches.md)
+            bar.write(
+                f"resume: {len(report.skipped)} of {len(tasks)} runs already complete",
+                file=sys.stderr,
+            )
         broken = _run_all(todo, out, executor, finish)
         for task in broken:  # a worker process died: run each alone, so only its own fails
             finish(task, _run_isolated(task, out))
