@@ -7,7 +7,8 @@ Euler, the step can overshoot a bound from the inside, so the discrete form clip
     thetahat <- clip(thetahat + T_s Gamma eta, theta_min, theta_max)
 
 which equals (16) on the bounds (a component at a bound with an outward update stays there)
-and keeps thetahat inside the box always. With eta = -Y^T s this is SPEC 5's update.
+and keeps thetahat inside the box always. With eta = -Y^T s this is the chassis ARC's update
+(docs/model.md (16), (22)); the belt ARC uses it too (docs/model.md (39)).
 """
 
 from __future__ import annotations
@@ -62,7 +63,8 @@ class ProjectedAdaptation:
         """Applies one sampled step thetahat <- clip(thetahat + T_s Gamma eta, min, max).
 
         Args:
-            eta: adaptation function (one value per parameter; SPEC 5 uses -Y^T s).
+            eta: adaptation function (one value per parameter; the chassis ARC uses -Y^T s,
+                docs/model.md (22)).
             period_s: T_s, s.
 
         Returns:

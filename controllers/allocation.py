@@ -1,6 +1,6 @@
-"""Middle level: control allocation of the chassis force and yaw moment to four F_x (SPEC 6).
+"""Middle level: control allocation of the chassis force and yaw moment to four F_x.
 
-Problem (the paper's (26)-(31), F_y not actuated)::
+Problem (the paper's (26)-(31), F_y not actuated; docs/model.md §6 has the derivation)::
 
     min sum W_i F_xi^2 / Nhat_i^2   s.t.   sum F_xi = v1 = u_x,
                                            (b/2) sum sigma_i F_xi = v2 = u_phi - M_y
@@ -39,10 +39,10 @@ class AllocationSettings:
     """Settings of the control allocation.
 
     Attributes:
-        friction_clip: Fbar_i = friction_clip f_k Nhat_i, dimensionless. SPEC 6 says 0.9; on
-            MuJoCo's near-Coulomb contact the S path's turns need 0.83-0.95 f_k N per wheel for
-            yaw alone, and at 0.9 the proposed controller diverged there (docs/results.md has
-            the sweep), so the default is 0.95.
+        friction_clip: Fbar_i = friction_clip f_k Nhat_i, dimensionless (docs/model.md (M12)).
+            The first reading was 0.9; on MuJoCo's near-Coulomb contact the S path's turns
+            need 0.83-0.95 f_k N per wheel for yaw alone, and at 0.9 the proposed controller
+            diverged there (docs/results.md has the sweep), so the default is 0.95.
         tyre_friction: f_k the controller assumes; None: the robot's nominal value.
         slip_speed_constant_spm: k_s of the controller's S_f, s/m (paper: 90).
         weights: W_i (4,), dimensionless.
@@ -111,7 +111,7 @@ def closed_form_allocation(
 
 
 class ControlAllocation:
-    """Allocates (u_x, u_phi) to four longitudinal forces with yaw priority (SPEC 6).
+    """Allocates (u_x, u_phi) to four longitudinal forces with yaw priority (docs/model.md §6).
 
     After ``allocate`` the attributes describe the last solution:
 

@@ -1,4 +1,6 @@
-"""Lower level: adaptive robust control of the belt drives, SPEC 7 (the paper's Section 3.3).
+"""Lower level: adaptive robust control of the belt drives (the paper's Section 3.3).
+
+docs/model.md §7 has the derivation and the equations (M14), (33)-(39).
 
 The paper's torque error u_ri - u_roi of (32) cannot be measured; this layer instead tracks the
 wheel motion that produces the allocated force F_xi*, with r F_xi* as feedforward:
@@ -17,7 +19,7 @@ gives J_eq sdot_th = -k_r s_th + psi^T varthetatilde + r (F_x* - F_x).
 
 Encoders: ``encoder="motor"`` (default) closes the loop on the motor encoders divided by k,
 collocated with the actuator; with a compliant belt a 100 Hz loop closed on the wheel encoder
-excites the belt mode (SPEC 7). ``encoder="wheel"`` is there to show that.
+excites the belt mode (docs/model.md §7). ``encoder="wheel"`` is there to show that.
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ DRIVE_PARAMETER_NAMES = ("J_eq", "A_f", "c_eq", "D")
 
 @dataclass(frozen=True)
 class BeltArcGains:
-    """Gains of the belt-drive ARC (SPEC 7 defaults).
+    """Gains of the belt-drive ARC (defaults of docs/model.md §7).
 
     Attributes:
         c_th_1ps: c_th of s_th = edot + c_th e, 1/s.
@@ -45,7 +47,7 @@ class BeltArcGains:
         accel_filter_s: time constant of the thetaddot_d derivative filter, s.
         shaft_speed_scale_radps: w0 of the Coulomb regressor atan(thetadot / w0), rad/s.
         vartheta_initial: initial [J_eq, A_f, c_eq, D]; None: the robot's nominal values.
-        vartheta_min: lower bounds (SPEC 2's ranges reflected to the wheel).
+        vartheta_min: lower bounds (the ranges of docs/model.md §2.2 reflected to the wheel).
         vartheta_max: upper bounds.
         gamma: Gamma_r diagonal (J_eq, A_f fixed; c_eq and D adapt).
         encoder: "motor" (collocated, default) or "wheel": which encoder the loop reads.

@@ -1,4 +1,6 @@
-"""Upper level: adaptive robust control (ARC) of the chassis, SPEC 5 (the paper's Section 3.1).
+"""Upper level: adaptive robust control (ARC) of the chassis (the paper's Section 3.1).
+
+docs/model.md §5 has the derivation; the equations below are its (7), (12)-(14), (16), (19).
 
 The tracked point o_z = [x + L cos phi, y + L sin phi] obeys, with v_y moved into the
 disturbance, the reduced model
@@ -34,14 +36,14 @@ from ssmr_mj.errors import ConfigError
 from ssmr_mj.params import RobotParams
 
 PAPER_GAIN = 4.6
-"""The paper's K2 = 4.6 (Section 4.2), N s/m on h and N s/m / L^2 on n in SPEC 5's form."""
+"""The paper's K2 = 4.6 (Section 4.2): N s/m on h, N s/m / L^2 on n (docs/model.md §5.3)."""
 
 PRESETS = {
     # name: (k_h N s/m, k_n N s/m; None: PAPER_GAIN / L^2)
     "paper": (PAPER_GAIN, None),
     "tuned": (200.0, 600.0),
 }
-"""Feedback gain presets of SPEC 5."""
+"""Feedback gain presets (docs/model.md §5.3)."""
 
 PARAMETER_NAMES = ("m", "J", "d_x", "d_y", "d_phi", "M_r")
 """Order of theta: kg, kg m^2, N, N, N m, N m."""
@@ -49,7 +51,7 @@ PARAMETER_NAMES = ("m", "J", "d_x", "d_y", "d_phi", "M_r")
 
 @dataclass(frozen=True)
 class ChassisArcGains:
-    """Gains of the chassis ARC (SPEC 5 defaults).
+    """Gains of the chassis ARC (defaults of docs/model.md §5.3).
 
     Attributes:
         preset: "paper" (k_h = 4.6, k_n = 4.6 / L^2: weak) or "tuned" (200, 600 N s/m).
@@ -57,7 +59,7 @@ class ChassisArcGains:
         k_n_nspm: overrides the preset's gain along the normal n, N s/m.
         lambda_1ps: Lambda (scalar times identity), 1/s.
         theta_initial: thetahat(0) (6,) in PARAMETER_NAMES order; None: the robot's nominal
-            m and J, zeros elsewhere (SPEC 5's [18, 2.12, 0, 0, 0]).
+            m and J, zeros elsewhere ([18, 2.12, 0, 0, 0], docs/model.md §5.3).
         theta_min: lower bounds (6,).
         theta_max: upper bounds (6,).
         gamma: adaptation rates Gamma diagonal (6,); the paper's diag(0, 0, 46, 0, 46).
@@ -103,7 +105,7 @@ def regressor(
     lookahead_m: float,
     yaw_friction_speed_scale_radps: float = 0.05,
 ) -> np.ndarray:
-    """Returns the chassis regressor Y (2 x 6) of SPEC 5 (for tests and analysis).
+    """Returns the chassis regressor Y (2 x 6) of docs/model.md (14) (for tests and analysis).
 
     Args:
         yaw_rad: phi, rad.

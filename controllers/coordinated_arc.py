@@ -1,8 +1,8 @@
-"""The proposed coordinated controller (SPEC 8): chassis ARC + allocation + belt-drive ARC.
+"""The proposed coordinated controller: chassis ARC + allocation + belt-drive ARC.
 
-Per control period: the chassis ARC (SPEC 5) gives (u_x, u_phi); the allocation (SPEC 6)
+Per control period (docs/model.md §8): the chassis ARC (§5) gives (u_x, u_phi); the allocation (§6)
 turns them into four longitudinal forces F_xi* with the lateral-friction moment compensated,
-yaw priority and friction/motor bounds, and the reference slips s_x*; the belt ARC (SPEC 7)
+yaw priority and friction/motor bounds, and the reference slips s_x*; the belt ARC (§7)
 tracks the wheel motion that produces F_xi* with r F_xi* as feedforward. The wheels' reflected
 inertia is compensated at the lowest level (the J_eq thetaddot_d term of the belt ARC).
 """

@@ -1,6 +1,7 @@
-"""Baseline 2: the traditional dynamics controller (SPEC 8, paper Section 4.2).
+"""Baseline 2: the traditional dynamics controller (docs/model.md §8, paper Section 4.2).
 
-The chassis ARC of SPEC 5 followed by the direct torque allocation (41) with its units fixed,
+The chassis ARC of docs/model.md §5 followed by the paper's direct torque allocation (41) with
+its units fixed (docs/model.md (41)),
 
     F_xi = u_x / 4 + sigma_i u_phi / (2 b),   u_ri = r F_xi,   tau_mi = u_ri / k   (open loop)
 

@@ -1,4 +1,6 @@
-"""Baseline 1: kinematics controller with per-wheel PI speed loops (SPEC 8, paper Section 4.2).
+"""Baseline 1: kinematics controller with per-wheel PI speed loops (paper Section 4.2).
+
+docs/model.md §8, equations (M17), (40), (M18)::
 
     odot_c = odot_d - K_p e - K_i int e              (feedforward odot_d is essential)
     v_xc = h^T odot_c,   omega_c = n^T odot_c / L

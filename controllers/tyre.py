@@ -30,7 +30,7 @@ def inverse_slip(
     tol_mps: float = 1e-6,
     max_iter: int = 20,
 ) -> tuple[float, float, float]:
-    """Solves G(|s|) s_x = f for s_x at fixed s_y (the reference slip of SPEC 6 and 7).
+    """Solves G(|s|) s_x = f for s_x at fixed s_y (the reference slip, docs/model.md (M11)).
 
     Args:
         f: normalised longitudinal force F_x / (f_k N), |f| < 1.

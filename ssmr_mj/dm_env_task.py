@@ -82,7 +82,7 @@ class TrackingEnvironment(dm_env.Environment):
         return self._sim
 
     def reset(self) -> dm_env.TimeStep:
-        """Starts on the trajectory (SPEC 9) and returns the first time step."""
+        """Starts on the trajectory (docs/model.md (M19)) and returns the first time step."""
         start = initial_state_on_trajectory(self._trajectory, self._lookahead)
         obs = self._sim.reset(start)
         self._count = 0

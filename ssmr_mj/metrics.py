@@ -6,7 +6,7 @@ Definitions (see docs/metrics.md for the why):
   (RMS over the run and maximum absolute value), ``e_pos_*`` its norm.
 - lateral / along-track error: e projected on the reference's unit normal / tangent, m.
 - heading error: phi minus the reference tangent's direction, wrapped to (-pi, pi], rad.
-- e_r (SPEC 9): at each sample the RMS over the four wheels of
+- e_r (docs/model.md (M21)): at each sample the RMS over the four wheels of
   r (thetadot_i - thetadot_ref,i), thetadot_ref,i = (v + sigma_i (b/2) omega_ref) / r with
   v = |odot_d| and omega_ref = curvature x speed; a speed, m/s.
 - longitudinal slip s_xi = r thetadot_i - v_x - sigma_i (b/2) omega and lateral slip

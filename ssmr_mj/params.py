@@ -1,7 +1,7 @@
 """Robot parameters: every number of the model, with its unit and its source.
 
 Table 1 of Liang et al. (2023) gives the totals and the drive ratios; everything else is an
-assumption of this project, named here with its default (SPEC section 2). The MuJoCo model
+assumption of this project, named here with its default (docs/model.md §2). The MuJoCo model
 (``ssmr_mj.robot_model``) and the reference plant are both built from one ``RobotParams``.
 """
 
@@ -20,20 +20,20 @@ WHEELS = ("fl", "fr", "rl", "rr")
 """Wheel prefixes in the paper's order 1..4: front-left, front-right, rear-left, rear-right."""
 
 SIGMA = (-1.0, 1.0, -1.0, 1.0)
-"""sigma_i = (-1)^i: -1 for left wheels, +1 for right wheels (SPEC 1)."""
+"""sigma_i = (-1)^i: -1 for left wheels, +1 for right wheels (docs/model.md (M2))."""
 
 TYRE_SHAPES = ("sphere", "ellipsoid", "cylinder")
 """Allowed tyre collision shapes."""
 
 CHI = (1.0, 1.0, -1.0, -1.0)
-"""chi_i: +1 for front wheels, -1 for rear wheels (SPEC 1)."""
+"""chi_i: +1 for front wheels, -1 for rear wheels (docs/model.md (M2))."""
 
 
 @dataclass(frozen=True)
 class RobotParams:
     """Every physical number of the robot. SI units; angles in radians.
 
-    Fields marked "Table 1" come from the paper; all others are assumptions (SPEC 2).
+    Fields marked "Table 1" come from the paper; all others are assumptions (docs/model.md §2).
     """
 
     # --- Table 1 -------------------------------------------------------------------------
@@ -113,7 +113,8 @@ class RobotParams:
     damper_length_m: float = 0.20
     """Damper (tendon) length at static ride, m. Assumed."""
     suspension_sag_m: float = 0.015
-    """Static sag: wheel travel from spring-free to static ride, m. Assumed (SPEC: 10-20 mm)."""
+    """Static sag: wheel travel from spring-free to static ride, m. Assumed (10-20 mm,
+    docs/model.md §2.1)."""
     suspension_damping_ratio: float = 0.8
     """Damping ratio of one corner's bounce mode. Assumed (near-critical)."""
     suspension_bump_travel_m: float = 0.04

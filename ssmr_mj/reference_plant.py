@@ -1,20 +1,20 @@
-"""The reference plant: the paper's planar model (6)-(11), as corrected in SPEC 4.
+"""The reference plant: the paper's planar model (6)-(11), as corrected in docs/model.md §4.
 
 State (SI): CoM position x, y (m) and yaw phi (rad) in the world; body-frame v_x, v_y (m/s) and
 yaw rate omega (rad/s); four wheel angles theta_i (rad) and speeds thetadot_i (rad/s).
 
-Body (Newton-Euler)::
+Body (Newton-Euler, docs/model.md (6))::
 
     m (vdot_x - omega v_y) = sum F_xi + d_x
     m (vdot_y + omega v_x) = sum F_yi + d_y
     J omegadot = (b/2) sum sigma_i F_xi + (l/2) sum chi_i F_yi + d_phi
 
-Tyres (8)-(9) with the lateral sign fixed::
+Tyres, docs/model.md (8)-(9), with the lateral sign fixed::
 
     s_xi = r thetadot_i - v_x - sigma_i (b/2) omega,   s_yi = -(v_y + x_i omega)
     F_i = f_k N_i S_f(|s_i|) s_i / |s_i|,   S_f(a) = (2/pi) atan(k_s a)
 
-Drive (rigid belt, reflected to the wheel)::
+Drive (rigid belt, reflected to the wheel, docs/model.md (10))::
 
     J_eq thetaddot_i + c_eq thetadot_i + A_f (2/pi) atan(thetadot_i / w0) + D_i
         = k tau_mi - r F_xi
@@ -41,7 +41,7 @@ from ssmr_mj.params import CHI, GRAVITY_MPS2, SIGMA, RobotParams
 from ssmr_mj.plant import InitialState
 
 MAX_PHYSICS_TIMESTEP_S = 5.0e-4
-"""Largest allowed physics step, s: S_f's linear zone is ~0.01 m/s wide (SPEC 4)."""
+"""Largest allowed physics step, s: S_f's linear zone is ~0.01 m/s wide (docs/model.md §4)."""
 
 TWO_OVER_PI = 2.0 / math.pi
 

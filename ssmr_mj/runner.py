@@ -69,8 +69,8 @@ def run_closed_loop(
         trajectory: the reference for o_z.
         duration_s: run length, s (rounded to whole control periods).
         lookahead_m: L, m.
-        start: "trajectory" (SPEC 9: on the reference, moving with it), "rest" (same pose,
-            zero speeds) or an explicit ``InitialState``.
+        start: "trajectory" (docs/model.md (M19): on the reference, moving with it), "rest"
+            (same pose, zero speeds) or an explicit ``InitialState``.
         seed: seeds the controller's random generator.
         controller_robot: the parameters the controller is told (its nominal model); None:
             the plant's own.

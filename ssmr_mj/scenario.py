@@ -18,7 +18,7 @@ A scenario says everything one run needs (docs/scenarios.md has the full schema)
     [terrain]                            # preset (make_terrain) and/or TerrainParams fields
     preset = "iso-b"
     seed = 3
-    [robot]                              # overrides of RobotParams, within SPEC's bounds
+    [robot]                              # overrides of RobotParams, within their bounds
     payload_mass_kg = 5.0
     [controller]
     name = "coordinated_arc"
@@ -128,8 +128,8 @@ class TrajectorySpec:
 class StartSpec:
     """Where the run starts.
 
-    ``trajectory``: on the reference, moving with it (SPEC 9); ``rest``: same pose, at rest;
-    ``pose``: the given pose and body velocities (wheels at their kinematic speeds).
+    ``trajectory``: on the reference, moving with it (docs/model.md (M19)); ``rest``: same pose,
+    at rest; ``pose``: the given pose and body velocities (wheels at their kinematic speeds).
     """
 
     kind: str = _f("trajectory", "trajectory, rest or pose", choices=START_KINDS)
@@ -149,7 +149,7 @@ class StartSpec:
 
 @dataclass(frozen=True)
 class RobotOverrides:
-    """Changes to the true robot (``RobotParams``), each within SPEC 2's bounds; None: nominal.
+    """Changes to the true robot (``RobotParams``), each within its bounds; None: nominal.
 
     The controller is told the nominal robot (with the ground's friction unless
     ``controller.assumed_friction`` says otherwise): these are what it does not know.
@@ -195,7 +195,7 @@ UNCERTAIN_PARAMETERS = {
     for f in dataclasses.fields(RobotOverrides)
     if f.name not in ("payload_mass_kg", "payload_offset_m", "tyre_friction")
 }
-"""The drivetrain parameters of SPEC 2 with their bounds (low, high): Monte Carlo draws these."""
+"""The drivetrain parameters (docs/model.md §2.2), bounds (low, high): Monte Carlo draws these."""
 
 
 @dataclass(frozen=True)

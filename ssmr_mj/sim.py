@@ -86,7 +86,8 @@ class Simulation:
         """Builds and compiles the scene.
 
         Args:
-            robot: the robot's parameters (defaults: Table 1 plus SPEC's assumptions).
+            robot: the robot's parameters (defaults: Table 1 plus the assumptions of
+                docs/model.md §2).
             terrain: a terrain name (``ssmr_mj.terrain.make_terrain``) or ``TerrainParams``.
             physics: solver settings; ``physics_timestep_s`` overrides its timestep.
             physics_timestep_s: physics timestep, s.

@@ -278,7 +278,7 @@ class TerrainParams:
     patches: tuple[Patch, ...] = ()
     """Friction patches, with any kind."""
     friction_mu: float = 0.6
-    """Sliding friction coefficient of the ground and the bumps, dimensionless (SPEC f_k)."""
+    """Sliding friction coefficient f_k of the ground and the bumps (docs/model.md (8)), 1."""
     torsional_friction_m: float = 0.005
     """MuJoCo torsional friction of every terrain geom, m (used only with condim >= 4)."""
     rolling_friction_m: float = 0.0001

@@ -13,8 +13,8 @@ reference point o_d at time t s, computed in closed form (no finite differences)
 | ``lemniscate`` | ``Lemniscate``     | lemniscate of Bernoulli                            |
 | ``spline``   | ``Spline``           | clamped cubic spline through timed waypoints       |
 
-``initial_state_on_trajectory`` gives the start of SPEC 9 (o_z(0) = o_d(0), heading along the
-reference velocity, v_x = |odot_d|, omega = curvature x speed).
+``initial_state_on_trajectory`` gives the start of docs/model.md (M19): o_z(0) = o_d(0), heading
+along the reference velocity, v_x = |odot_d|, omega = curvature x speed.
 """
 
 from __future__ import annotations
@@ -47,7 +47,8 @@ class STrajectory:
         amplitude_m: a, amplitude of the sine, m (paper: 1).
         frequency_radps: w, angular frequency of the sine, rad/s (paper: 0.8).
         drift_mps: c, steady speed along y, m/s (paper: 0.5).
-        default_duration_s: run length when none is given, s (the paper gives none: SPEC 9).
+        default_duration_s: run length when none is given, s (the paper gives none:
+            docs/model.md §9.1).
     """
 
     forward_speed_mps: float = 1.0
@@ -398,7 +399,7 @@ def initial_state_on_trajectory(
     at_rest: bool = False,
     match_point_velocity: bool = False,
 ) -> InitialState:
-    """Returns the start of SPEC 9: the tracked point on the reference, moving with it.
+    """Returns the start of docs/model.md (M19): the tracked point on the reference, moving with it.
 
     o_z(0) = o_d(0) with the CoM at o_d - L h, heading phi along odot_d, v_x = |odot_d|,
     v_y = 0, omega = curvature x speed, wheels at their kinematic speeds.
@@ -410,7 +411,7 @@ def initial_state_on_trajectory(
         at_rest: start with zero speeds (same pose): the "start at rest" scenario.
         match_point_velocity: instead of heading along odot_d, turn the heading so that the
             tracked point's velocity v_x h + L omega n equals odot_d exactly (a refinement of
-            SPEC 9; the difference is L omega, 7.5 mm/s at the figure-eight's start).
+            docs/model.md (M19); the difference is L omega, 7.5 mm/s at the figure-eight's start).
 
     Returns:
         The initial state; where the reference speed is zero the heading comes from the

@@ -7,6 +7,7 @@ flight: ``SleepyController`` sleeps each control period when ``SSMR_TEST_STEP_SL
 (in the subprocess), and is instant in this process, so a resume here finishes at once.
 """
 
+import dataclasses
 import json
 import os
 import signal
@@ -447,3 +448,17 @@ def test_a_signal_before_the_batch_starts_writes_nothing(tmp_path, capsys, monke
     )
     assert not out.exists()
     assert signal.getsignal(signal.SIGTERM) is before  # the handlers are put back
+
+
+def test_the_same_file_with_other_settings_is_another_batch(tmp_path):
+    path = write(tmp_path, "alpha.toml", batch_text("alpha"))
+    batch = load_batch(path)
+    out = tmp_path / "out"
+    run_batch(batch, out_dir=out, backend="inline")
+    before = snapshot(out)
+    changed = dataclasses.replace(batch, sets={**batch.sets, "lookahead_m": 0.4})
+    assert changed.spec_sha256() != batch.spec_sha256()
+    with pytest.raises(ConfigError, match="run with other settings over the same file"):
+        run_batch(changed, out_dir=out, backend="inline", resume=True)
+    assert snapshot(out) == before
+    run_batch(batch, out_dir=out, backend="inline", resume=True)  # the same batch resumes

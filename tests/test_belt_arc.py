@@ -9,7 +9,7 @@ T_S = 0.01
 
 
 def lifted_wheel(k_span, encoder, *, duration_s=3.0, dt=2e-5, omega_ref=5.0):
-    """A lifted wheel (F_x = 0) behind the two-mass belt of SPEC 3, under the belt ARC.
+    """A lifted wheel (F_x = 0) behind the two-mass belt of docs/model.md (M4), under the belt ARC.
 
     Returns the peak |thetadot_wheel - omega_ref| over the last second, rad/s (inf: diverged).
     """
@@ -51,8 +51,8 @@ def test_motor_encoder_loop_is_stable_with_every_belt(k_span):
 
 
 def test_wheel_encoder_loop_excites_a_soft_belt():
-    # SPEC 7: across a compliant belt a 100 Hz loop on the wheel encoder rings (6.7 and 21 Hz
-    # modes at 1e4 and 1e5 N/m per span) and is fine at 1e6 N/m (67 Hz)
+    # docs/model.md §7: across a compliant belt a 100 Hz loop on the wheel encoder rings (6.7
+    # and 21 Hz modes at 1e4 and 1e5 N/m per span) and is fine at 1e6 N/m (67 Hz)
     assert lifted_wheel(1e4, "wheel") > 1.0
     assert lifted_wheel(1e5, "wheel") > 1.0
     assert lifted_wheel(1e6, "wheel") < 0.05

@@ -62,9 +62,9 @@ def test_s_path_tracks_with_bounded_zero_dynamics(name):
         ReferencePlant(), create_controller(name), traj, duration_s=20.0, lookahead_m=L
     )
     m = res.metrics
-    # prototype (SPEC 9): 1e-3 to 1e-2 m RMS; a sign error or a lost loop gives > 0.1 m
+    # prototype (docs/model.md §9.4): 1e-3 to 1e-2 m RMS; a sign error or a lost loop gives > 0.1 m
     assert m["e_x_rms"] < 2e-2 and m["e_y_rms"] < 2e-2
-    # zero dynamics (SPEC 5): heading and lateral slip stay bounded, not diverging
+    # zero dynamics (docs/model.md §5.4): heading and lateral slip stay bounded, not diverging
     assert m["v_y_max"] < 0.4
     assert m["heading_error_max"] < 0.3
     assert np.abs(res.series["body_velocity"][:, 2]).max() < 1.5  # reference peaks at ~0.55

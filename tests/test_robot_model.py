@@ -1,4 +1,4 @@
-"""The compiled model matches its parameters and Table 1 (CONVENTIONS tier d)."""
+"""The compiled model matches its parameters and Table 1 (tier d, docs/model.md §10)."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""Closed-form physics of the MuJoCo plant (CONVENTIONS tiers a-c)."""
+"""Closed-form physics of the MuJoCo plant (tiers a-c, docs/model.md §10)."""
 
 import math
 
@@ -81,7 +81,7 @@ def test_opposite_torques_turn_counter_clockwise():
 
 
 def test_belt_resonance_matches_two_mass_formula():
-    """Lifted wheel: ring the belt and compare the frequency with SPEC 3's formula."""
+    """Lifted wheel: ring the belt and compare the frequency with docs/model.md (M5)."""
     robot = RobotParams(belt_span_stiffness_npm=1e5)
     sim = Simulation(terrain="flat", robot=robot)
     model, data = sim.model, sim.data

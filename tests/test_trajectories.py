@@ -43,7 +43,7 @@ def test_s_path_is_the_papers_42():
         np.testing.assert_allclose(v, [1.0, 0.8 * math.cos(0.8 * t) + 0.5])
         np.testing.assert_allclose(a, [0.0, -0.64 * math.sin(0.8 * t)])
     speeds = [np.linalg.norm(traj.sample(t)[1]) for t in np.linspace(0, 20, 2001)]
-    assert min(speeds) == pytest.approx(1.0, abs=2e-3)  # SPEC 9: 1.0-1.64 m/s
+    assert min(speeds) == pytest.approx(1.0, abs=2e-3)  # docs/model.md §9.1: 1.0-1.64 m/s
     assert max(speeds) == pytest.approx(math.hypot(1.0, 1.3), abs=1e-6)
 
 

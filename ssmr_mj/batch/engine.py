@@ -231,6 +231,7 @@ def _execute(
         "description": batch.description,
         "file": str(batch.source),
         "file_sha256": batch.text_sha256,
+        "spec_sha256": batch.spec_sha256(),
         "ssmr_mj_version": ssmr_mj.__version__,
         "backend": backend,
         "workers": workers,

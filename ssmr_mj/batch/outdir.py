@@ -112,8 +112,18 @@ def read_manifest(out: Path) -> dict[str, Any] | None:
 
 def _check_same_batch(out: Path, manifest: dict[str, Any], batch: BatchSpec) -> None:
     name, digest = manifest.get("batch"), manifest.get("file_sha256")
-    if name == batch.name and digest == batch.text_sha256:
+    # The spec hash covers settings made in code over the file; manifests written before it
+    # existed are compared by the file alone.
+    spec = manifest.get("spec_sha256")
+    same_spec = spec is None or spec == batch.spec_sha256()
+    if name == batch.name and digest == batch.text_sha256 and same_spec:
         return
+    if name == batch.name and digest == batch.text_sha256:
+        raise ConfigError(
+            f"--out {out}: holds batch {name!r} run with other settings over the same file "
+            f"(spec sha256 {str(spec)[:12]}, now {batch.spec_sha256()[:12]}); use another "
+            "--out, or --force to replace its manifest and tables"
+        )
     theirs = f"{str(digest)[:12]} of {manifest.get('file', '?')}"
     ours = f"{batch.text_sha256[:12]} of {batch.source}"
     if name == batch.name:

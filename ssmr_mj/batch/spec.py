@@ -31,7 +31,9 @@ which TOML reads as nested tables): both mean the same key path.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
+import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -61,7 +63,7 @@ class MonteCarlo:
         draws: number of draws (each run of the grid is repeated once per draw).
         seed: seed of the draws; draw k uses ``numpy.random.default_rng([seed, k])``, so the
             same draws meet every scenario and controller (common random numbers).
-        ranges: key path -> (low, high); within the parameter's SPEC bounds.
+        ranges: key path -> (low, high); within the parameter's bounds (docs/model.md §2.2).
     """
 
     draws: int
@@ -96,6 +98,36 @@ class BatchSpec:
     sweep: dict[str, tuple[Any, ...]] = field(default_factory=dict)
     monte_carlo: MonteCarlo | None = None
     text_sha256: str = ""
+
+    def spec_sha256(self) -> str:
+        """Returns the hash of what the batch runs: its file and every setting over it.
+
+        A batch changed in code (``dataclasses.replace`` with other sets, gains or sweeps, as
+        ``ssmr paper`` does for its options) has another hash than its file alone, so the
+        output-folder check never mixes the two.
+        """
+        content = {
+            "file_sha256": self.text_sha256,
+            "name": self.name,
+            # by content: the same scenarios from another folder (a temporary copy) are the same
+            "scenarios": [_file_sha256(p) for p in self.scenarios],
+            "controllers": list(self.controllers),
+            "sets": self.sets,
+            "gains": self.gains,
+            "sweep": {k: list(v) for k, v in self.sweep.items()},
+            "monte_carlo": None
+            if self.monte_carlo is None
+            else dataclasses.asdict(self.monte_carlo),
+        }
+        text = json.dumps(content, sort_keys=True, default=str, allow_nan=True)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _file_sha256(path: Path) -> str:
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:
+        return f"unreadable: {path}"
 
 
 def flatten_key_paths(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:

@@ -28,7 +28,7 @@ def _pyplot():
 
 
 def wheel_speed_error_mps(run: RunData) -> np.ndarray:
-    """(n,) e_r of SPEC 9: RMS over the wheels of r (thetadot_i - thetadot_ref,i), m/s."""
+    """(n,) e_r of docs/model.md (M21): RMS over wheels of r (thetadot_i - thetadot_ref,i), m/s."""
     robot = run.robot
     r, half_b = robot.wheel_radius_m, robot.track_m / 2
     vel, acc = run.reference_vel_mps, run.reference_acc_mps2
