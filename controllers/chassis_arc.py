@@ -32,18 +32,23 @@ from dataclasses import dataclass
 import numpy as np
 
 from ssmr_mj.controllers.adaptation import ProjectedAdaptation
+from ssmr_mj.controllers.presets import preset_values, register_presets
 from ssmr_mj.errors import ConfigError
 from ssmr_mj.params import RobotParams
 
 PAPER_GAIN = 4.6
 """The paper's K2 = 4.6 (Section 4.2): N s/m on h, N s/m / L^2 on n (docs/model.md §5.3)."""
 
-PRESETS = {
-    # name: (k_h N s/m, k_n N s/m; None: PAPER_GAIN / L^2)
-    "paper": (PAPER_GAIN, None),
-    "tuned": (200.0, 600.0),
+PRESETS: dict[str, dict[str, float]] = {
+    # k_h_nspm: k_h, N s/m; along n either k_n_nspm (k_n, N s/m) or k_n_l2_nsm (k_n L^2, N s m:
+    # k_n = k_n_l2_nsm / L^2, the paper's gain scaled with the look-ahead)
+    "paper": {"k_h_nspm": PAPER_GAIN, "k_n_l2_nsm": PAPER_GAIN},
+    "tuned": {"k_h_nspm": 200.0, "k_n_nspm": 600.0},
 }
-"""Feedback gain presets (docs/model.md §5.3)."""
+"""Feedback gain presets (docs/model.md §5.3), registered for ``ChassisArcGains.preset``."""
+
+PRESET_KEYS = ({"k_h_nspm", "k_n_nspm"}, {"k_h_nspm", "k_n_l2_nsm"})
+"""The parameter sets a chassis preset may give (k_n as such or times L^2)."""
 
 PARAMETER_NAMES = ("m", "J", "d_x", "d_y", "d_phi", "M_r")
 """Order of theta: kg, kg m^2, N, N, N m, N m."""
@@ -54,7 +59,8 @@ class ChassisArcGains:
     """Gains of the chassis ARC (defaults of docs/model.md §5.3).
 
     Attributes:
-        preset: "paper" (k_h = 4.6, k_n = 4.6 / L^2: weak) or "tuned" (200, 600 N s/m).
+        preset: a preset of PRESETS: "paper" (k_h = 4.6, k_n = 4.6 / L^2: weak) or "tuned"
+            (200, 600 N s/m).
         k_h_nspm: overrides the preset's gain along the heading h, N s/m.
         k_n_nspm: overrides the preset's gain along the normal n, N s/m.
         lambda_1ps: Lambda (scalar times identity), 1/s.
@@ -78,8 +84,7 @@ class ChassisArcGains:
 
     def __post_init__(self) -> None:
         """Rejects an unknown preset and vectors of the wrong length."""
-        if self.preset not in PRESETS:
-            raise ConfigError(f"chassis preset {self.preset!r}; allowed: {', '.join(PRESETS)}")
+        preset_values(ChassisArcGains, self.preset)
         for name in ("theta_min", "theta_max", "gamma"):
             if len(getattr(self, name)) != len(PARAMETER_NAMES):
                 raise ConfigError(f"chassis gains.{name}: need {len(PARAMETER_NAMES)} values")
@@ -87,14 +92,20 @@ class ChassisArcGains:
             raise ConfigError(f"chassis gains.theta_initial: need {len(PARAMETER_NAMES)} values")
 
     def feedback_gains(self, lookahead_m: float) -> tuple[float, float]:
-        """Returns (k_h, k_n), N s/m, after the preset and the overrides."""
-        k_h, k_n = PRESETS[self.preset]
-        if k_n is None:
-            k_n = PAPER_GAIN / lookahead_m**2
+        """Returns (k_h, k_n), N s/m: the registered preset's, then the overrides.
+
+        This is the one place a chassis preset's table becomes gains.
+        """
+        table = preset_values(ChassisArcGains, self.preset)
+        k_h = table["k_h_nspm"]
+        k_n = table["k_n_nspm"] if "k_n_nspm" in table else table["k_n_l2_nsm"] / lookahead_m**2
         return (
             k_h if self.k_h_nspm is None else self.k_h_nspm,
             k_n if self.k_n_nspm is None else self.k_n_nspm,
         )
+
+
+register_presets(ChassisArcGains, PRESETS, "chassis")
 
 
 def regressor(

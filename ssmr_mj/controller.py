@@ -3,13 +3,17 @@
 A controller is a small class: ``reset(context)`` once per run, then ``step(t, obs)`` every
 control period, returning four motor torques. Gains are a frozen dataclass passed to the
 constructor; randomness comes in through the context; nothing lives outside the instance.
+What the registry and the tools read of a controller is declared on ``Controller`` (``name``,
+``description``, ``gains_type``, ``gains``) and checked once, by ``interface_problems``, when
+the registry loads a class.
 """
 
 from __future__ import annotations
 
 import abc
+import dataclasses
 from dataclasses import dataclass
-from typing import ClassVar, Protocol
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
@@ -47,11 +51,27 @@ class ControlContext:
 class Controller(abc.ABC):
     """Base class of all controllers.
 
-    Subclasses set ``name`` and ``description`` and implement ``reset`` and ``step``.
+    Subclasses implement ``reset`` and ``step`` and declare the members below; the registry
+    and the tools read them directly. ``interface_problems`` checks the class attributes when
+    the registry loads a class, ``gains_problem`` the instance's gains when it builds one.
+
+    Attributes:
+        name: class attribute, the controller's name in results and logs (required, no
+            default; the built-ins use their registry name).
+        description: class attribute, one line for ``ssmr controllers`` ("" shows
+            "(no description)").
+        gains_type: class attribute, the frozen dataclass the constructor takes as its one
+            positional argument (``create_controller`` builds it from a plain dict, named
+            presets included), or None (the default): then the constructor takes keyword
+            arguments and ``gains`` stays None.
+        gains: instance attribute (or property), the ``gains_type`` instance this controller
+            runs with; None when ``gains_type`` is None. Logged as the run's gains.
     """
 
-    name: ClassVar[str] = ""
+    name: ClassVar[str]
     description: ClassVar[str] = ""
+    gains_type: ClassVar[type | None] = None
+    gains: Any = None
 
     @abc.abstractmethod
     def reset(self, context: ControlContext) -> None:
@@ -73,3 +93,39 @@ class Controller(abc.ABC):
     def internals(self) -> dict[str, float | np.ndarray]:
         """Returns named internal values of the last step (estimates, sliding variables...)."""
         return {}
+
+
+def interface_problems(cls: type) -> list[str]:
+    """Returns what ``cls`` lacks of the declared ``Controller`` interface ([] if nothing).
+
+    Each entry names one member, e.g. ``"name (a non-empty str class attribute)"``.
+    """
+    if not (isinstance(cls, type) and issubclass(cls, Controller)):
+        return ["a subclass of ssmr_mj.controller.Controller"]
+    problems = [f"{member}()" for member in sorted(cls.__abstractmethods__)]
+    name = getattr(cls, "name", None)  # the one place that may find it missing
+    if not isinstance(name, str) or not name:
+        problems.append("name (a non-empty str class attribute)")
+    if not isinstance(cls.description, str):
+        problems.append("description (a str class attribute)")
+    gains_type = cls.gains_type
+    if gains_type is not None:
+        if not (isinstance(gains_type, type) and dataclasses.is_dataclass(gains_type)):
+            problems.append("gains_type (a frozen dataclass or None)")
+        elif not gains_type.__dataclass_params__.frozen:  # type: ignore[attr-defined]
+            problems.append("gains_type (a frozen dataclass or None; this one is not frozen)")
+    return problems
+
+
+def gains_problem(controller: Controller) -> str | None:
+    """Returns why ``controller.gains`` does not fit its class's ``gains_type`` (None: it fits)."""
+    gains_type, gains = type(controller).gains_type, controller.gains
+    if gains_type is None:
+        if gains is not None:
+            return f"gains is a {type(gains).__name__} but gains_type is None"
+        return None
+    if gains is None:
+        return f"gains is None; the instance must set it to a {gains_type.__name__}"
+    if not isinstance(gains, gains_type):
+        return f"gains is a {type(gains).__name__}, not its gains_type {gains_type.__name__}"
+    return None

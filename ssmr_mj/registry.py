@@ -14,8 +14,12 @@
   ``os:system`` or a module on ``PYTHONPATH`` imports nothing: it gets "unknown controller".
 
 A name defined twice (two plug-ins, or a plug-in shadowing a built-in) raises ``ConfigError``.
-A controller class may declare ``gains_type`` (a frozen dataclass); ``create_controller`` then
-builds it from a plain dict (nested dicts for nested dataclasses) and passes it positionally.
+Every class is checked against the declared ``Controller`` interface when it is loaded (name,
+description, gains_type), and every instance ``create_controller`` builds against its
+``gains_type``; what is missing comes back as one ``ConfigError`` line naming it. With a
+``gains_type`` (a frozen dataclass) ``create_controller`` builds the gains from a plain dict
+(nested dicts for nested dataclasses) and passes them positionally; ``gain_presets`` tells
+which of its gains blocks select a registered preset (``ssmr_mj.controllers.presets``).
 """
 
 from __future__ import annotations
@@ -30,7 +34,8 @@ import typing
 from dataclasses import dataclass
 from typing import Any
 
-from ssmr_mj.controller import Controller
+from ssmr_mj.controller import Controller, gains_problem, interface_problems
+from ssmr_mj.controllers.presets import preset_blocks
 from ssmr_mj.errors import ConfigError
 
 ENTRY_POINT_GROUP = "ssmr_mj.controllers"
@@ -81,6 +86,12 @@ def _import_target(target: str) -> type[Controller]:
         raise ConfigError(f"controller {target!r}: cannot import ({error})") from None
     if not (isinstance(obj, type) and issubclass(obj, Controller)):
         raise ConfigError(f"controller {target!r}: not a subclass of ssmr_mj.controller.Controller")
+    problems = interface_problems(obj)
+    if problems:
+        raise ConfigError(
+            f"controller {target!r}: missing or wrong {', '.join(problems)} "
+            "(see ssmr_mj.controller.Controller)"
+        )
     return obj
 
 
@@ -200,10 +211,27 @@ def create_controller(name: str, gains: dict[str, Any] | None = None) -> Control
             blocks); for a class without ``gains_type``, keyword arguments of its constructor.
     """
     cls = get_controller_class(name)
-    gains_type = getattr(cls, "gains_type", None)
-    if gains_type is not None and dataclasses.is_dataclass(gains_type):
-        return cls(gains_from_dict(gains_type, gains, f"{name} gains"))  # type: ignore[call-arg]
-    try:
-        return cls(**(gains or {}))
-    except TypeError as error:
-        raise ConfigError(f"{name} gains: {error}") from None
+    if cls.gains_type is not None:
+        values = gains_from_dict(cls.gains_type, gains, f"{name} gains")
+        controller = cls(values)  # type: ignore[call-arg]
+    else:
+        try:
+            controller = cls(**(gains or {}))
+        except TypeError as error:
+            raise ConfigError(f"{name} gains: {error}") from None
+    problem = gains_problem(controller)
+    if problem is not None:
+        raise ConfigError(f"controller {name!r}: {problem}")
+    return controller
+
+
+def gain_presets(name: str) -> dict[str, tuple[str, ...]]:
+    """Returns the gains blocks of controller ``name`` that select a named preset.
+
+    E.g. ``{"chassis": ("paper", "tuned")}`` for ``dynamic_arc`` and ``coordinated_arc`` (set
+    as ``gains.chassis.preset``), {} for ``kinematic_pid`` or a class without ``gains_type``.
+
+    Raises:
+        ConfigError: as ``get_controller_class``.
+    """
+    return preset_blocks(get_controller_class(name).gains_type)
