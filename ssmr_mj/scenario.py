@@ -50,7 +50,7 @@ from typing import Any
 
 from ssmr_mj.errors import ConfigError
 from ssmr_mj.events import Event, check_supported, event_from_dict, event_to_dict
-from ssmr_mj.params import RobotParams
+from ssmr_mj.params import RobotParams, override_fields, uncertain_bounds
 from ssmr_mj.reference_plant import MAX_PHYSICS_TIMESTEP_S
 from ssmr_mj.tomlio import (
     MAX_DEPTH,
@@ -147,29 +147,35 @@ class StartSpec:
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
 
 
+def _robot(name: str) -> Any:
+    # Bounds, unit and doc are RobotParams' own (ssmr_mj.params.param): written once.
+    meta = {f.name: f.metadata for f in override_fields()}
+    if name not in meta:
+        raise ValueError(f"RobotParams.{name} has no bounds: not a scenario override")  # a bug
+    return field(default=None, metadata=meta[name])
+
+
 @dataclass(frozen=True)
 class RobotOverrides:
     """Changes to the true robot (``RobotParams``), each within its bounds; None: nominal.
 
+    The bounds are the metadata of ``RobotParams``' fields (``ssmr_mj.params.param``);
+    ``tests/test_params_docs.py`` checks that these are exactly the fields with bounds.
     The controller is told the nominal robot (with the ground's friction unless
     ``controller.assumed_friction`` says otherwise): these are what it does not know.
     """
 
-    payload_mass_kg: float | None = _f(None, "payload mass, kg", ge=0.0, le=18.0)
-    payload_offset_m: tuple[float, float, float] | None = _f(
-        None, "payload position in the chassis frame, m", ge=-0.5, le=0.5
-    )
-    tyre_friction: float | None = _f(
-        None, "tyre-ground friction f_k on the base ground (see docs/scenarios.md)", gt=0, le=2
-    )
-    motor_inertia_kgm2: float | None = _f(None, "J_m, kg m^2", ge=0.1e-4, le=0.7e-4)
-    gearbox_inertia_kgm2: float | None = _f(None, "J_g, kg m^2", ge=3.2e-4, le=9.6e-4)
-    driven_pulley_inertia_kgm2: float | None = _f(None, "J_R, kg m^2", ge=2.8e-4, le=7.2e-4)
-    wheel_spin_inertia_kgm2: float | None = _f(None, "J_r, kg m^2", ge=0.05, le=0.15)
-    drive_damping_nms: float | None = _f(None, "c_eq = c_t + c_r, N m s/rad", ge=0.06, le=0.12)
-    shaft_friction_nm: float | None = _f(None, "A_f, N m", ge=0.02, le=0.15)
-    belt_span_stiffness_npm: float | None = _f(None, "k_span, N/m", ge=1.0e4, le=1.0e6)
-    belt_damping_ratio: float | None = _f(None, "belt mode damping ratio", ge=0.05, le=0.1)
+    payload_mass_kg: float | None = _robot("payload_mass_kg")
+    payload_offset_m: tuple[float, float, float] | None = _robot("payload_offset_m")
+    tyre_friction: float | None = _robot("tyre_friction")
+    motor_inertia_kgm2: float | None = _robot("motor_inertia_kgm2")
+    gearbox_inertia_kgm2: float | None = _robot("gearbox_inertia_kgm2")
+    driven_pulley_inertia_kgm2: float | None = _robot("driven_pulley_inertia_kgm2")
+    wheel_spin_inertia_kgm2: float | None = _robot("wheel_spin_inertia_kgm2")
+    drive_damping_nms: float | None = _robot("drive_damping_nms")
+    shaft_friction_nm: float | None = _robot("shaft_friction_nm")
+    belt_span_stiffness_npm: float | None = _robot("belt_span_stiffness_npm")
+    belt_damping_ratio: float | None = _robot("belt_damping_ratio")
 
     def apply(self, base: RobotParams) -> RobotParams:
         """Returns ``base`` with the overrides that are set."""
@@ -190,11 +196,7 @@ class RobotOverrides:
         return out
 
 
-UNCERTAIN_PARAMETERS = {
-    f.name: (f.metadata["ge"], f.metadata["le"])
-    for f in dataclasses.fields(RobotOverrides)
-    if f.name not in ("payload_mass_kg", "payload_offset_m", "tyre_friction")
-}
+UNCERTAIN_PARAMETERS = uncertain_bounds()
 """The drivetrain parameters (docs/model.md §2.2), bounds (low, high): Monte Carlo draws these."""
 
 

@@ -8,7 +8,7 @@ import pytest
 
 from ssmr_mj import names
 from ssmr_mj.errors import ConfigError
-from ssmr_mj.params import WHEELS, RobotParams
+from ssmr_mj.params import WHEELS, RobotParams, reflected_inertia_range_kgm2
 from ssmr_mj.robot_model import corner_geometry
 from ssmr_mj.scene import build_spec, compile_spec
 
@@ -69,23 +69,27 @@ def test_drive_parameters(compiled):
     for w in WHEELS:
         motor = model.actuator(names.motor(w))
         assert motor.gear[0] == 20.0
-        np.testing.assert_allclose(motor.ctrlrange, [-0.25, 0.25])
+        limit = robot.motor_torque_limit_nm
+        np.testing.assert_allclose(motor.ctrlrange, [-limit, limit])
         gear_dof = model.joint(names.gearbox(w)).dofadr[0]
-        assert model.dof_armature[gear_dof] == pytest.approx(400 * 0.4e-4 + 6.4e-4)
+        j1 = 20.0**2 * robot.motor_inertia_kgm2 + robot.gearbox_inertia_kgm2  # k_g^2 J_m + J_g
+        assert model.dof_armature[gear_dof] == pytest.approx(j1)
         wheel_dof = model.joint(names.wheel(w)).dofadr[0]
         spin = model.dof_armature[wheel_dof] + model.body_inertia[model.body(names.wheel(w)).id][1]
         assert spin == pytest.approx(robot.wheel_side_inertia_kgm2, rel=1e-9)
-        assert model.dof_damping[wheel_dof] == pytest.approx(0.09)
-        assert model.dof_frictionloss[wheel_dof] == pytest.approx(0.085)
+        assert model.dof_damping[wheel_dof] == pytest.approx(robot.drive_damping_nms)
+        assert model.dof_frictionloss[wheel_dof] == pytest.approx(robot.shaft_friction_nm)
         belt = model.tendon(names.belt(w)).id
-        assert model.tendon_stiffness[belt] == pytest.approx(2e6)
+        assert model.tendon_stiffness[belt] == pytest.approx(2 * robot.belt_span_stiffness_npm)
         adr = model.tendon_adr[belt]
         np.testing.assert_allclose(model.wrap_prm[adr : adr + 2], [0.03, -0.06])
 
 
 def test_reflected_inertia_in_spec_range(compiled):
     robot = compiled[0]
-    assert 0.07 <= robot.reflected_inertia_kgm2 <= 0.27
+    low, high = reflected_inertia_range_kgm2()
+    assert (low, high) == pytest.approx((0.07, 0.27), abs=0.005)  # docs/model.md §2.2
+    assert low <= robot.reflected_inertia_kgm2 <= high
 
 
 def test_every_element_is_named(compiled):
