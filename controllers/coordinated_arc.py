@@ -41,7 +41,8 @@ class CoordinatedArc(Controller):
 
     name: ClassVar[str] = "coordinated_arc"
     description: ClassVar[str] = "proposed: chassis ARC + force allocation + belt-drive ARC"
-    gains_type: ClassVar[type] = CoordinatedArcGains
+    gains_type: ClassVar[type[CoordinatedArcGains]] = CoordinatedArcGains
+    gains: CoordinatedArcGains
 
     def __init__(self, gains: CoordinatedArcGains | None = None) -> None:
         self.gains = gains if gains is not None else CoordinatedArcGains()

@@ -40,7 +40,8 @@ class DynamicArc(Controller):
 
     name: ClassVar[str] = "dynamic_arc"
     description: ClassVar[str] = "chassis ARC + direct torque allocation (41), open-loop torques"
-    gains_type: ClassVar[type] = DynamicArcGains
+    gains_type: ClassVar[type[DynamicArcGains]] = DynamicArcGains
+    gains: DynamicArcGains
 
     def __init__(self, gains: DynamicArcGains | None = None) -> None:
         self.gains = gains if gains is not None else DynamicArcGains()

@@ -58,7 +58,8 @@ class KinematicPid(Controller):
 
     name: ClassVar[str] = "kinematic_pid"
     description: ClassVar[str] = "kinematics PID on o_z, wheel speeds by (40), wheel PI loops"
-    gains_type: ClassVar[type] = KinematicPidGains
+    gains_type: ClassVar[type[KinematicPidGains]] = KinematicPidGains
+    gains: KinematicPidGains
 
     def __init__(self, gains: KinematicPidGains | None = None) -> None:
         self.gains = gains if gains is not None else KinematicPidGains()
