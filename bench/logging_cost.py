@@ -22,7 +22,9 @@ from ssmr_mj.mcaplog import RunLogger, Transform, open_log, run_metadata, to_ns,
 from ssmr_mj.observation import Observation
 
 CONTROL_PERIOD_S = 0.01
-BARE_STEP_US = 400.0  # NOTES.md: bare MuJoCo stepping of one 10 ms control period
+BARE_STEP_US = (
+    400.0  # measured: bare MuJoCo stepping of one 10 ms control period (bench/physics.py)
+)
 NSTATE = 150
 
 

@@ -14,23 +14,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = ROOT / "docs" / "model.md"
 
-BEING_REWRITTEN = frozenset(
-    {
-        # Temporary: other engineers are rewriting these files right now, and their citations
-        # of the outside documents go when they land. Delete each entry once its file is clean.
-        "README.md",
-        "docs/logging.md",
-        "docs/results.md",
-        "ssmr_mj/commands/paper.py",
-        "ssmr_mj/commands/run.py",
-        "ssmr_mj/replay/verify.py",
-        "ssmr_mj/scenario_run.py",
-        "tests/test_cli_run.py",
-        "tests/test_paper.py",
-        "tests/test_replay.py",
-        "tests/test_verify.py",
-    }
-)
+BEING_REWRITTEN: frozenset[str] = frozenset()
+"""Files left out while being rewritten (none now)."""
 """Files the outside-document check skips (the citation check still covers them)."""
 
 # The two document names, upper case and whole words (so MjSpec, build_spec and STATE_SPEC
