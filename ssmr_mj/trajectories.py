@@ -70,6 +70,32 @@ class STrajectory:
             -a * w * w * sw,
         )
 
+    def bounds(
+        self, duration_s: float | None = None
+    ) -> tuple[tuple[float, float], tuple[float, float]]:
+        """Returns the path's extent ((x_min, x_max), (y_min, y_max)) for t in [0, duration], m.
+
+        Exact, not sampled: x is linear in t, and y's extremes lie at the ends or where
+        ydot = a w cos(w t) + c = 0.
+
+        Args:
+            duration_s: end of the path, s; None: ``default_duration_s``.
+        """
+        end = self.default_duration_s if duration_s is None else duration_s
+        a, w, c = self.amplitude_m, self.frequency_radps, self.drift_mps
+        times = [0.0, end]
+        if a * w != 0.0 and abs(c / (a * w)) <= 1.0:
+            phase = math.acos(-c / (a * w))
+            turns = abs(w) * end / (2 * math.pi)
+            for k in range(-1, math.ceil(turns) + 2):
+                for root in (phase, -phase):
+                    t = (root + 2 * math.pi * k) / abs(w)
+                    if 0.0 <= t <= end:
+                        times.append(t)
+        xs = [self.forward_speed_mps * t for t in times]
+        ys = [a * math.sin(w * t) + c * t for t in times]
+        return (min(xs), max(xs)), (min(ys), max(ys))
+
 
 @dataclass(frozen=True)
 class FigureEight:
