@@ -311,17 +311,22 @@ class RobotParams:
     )
 
     def __post_init__(self) -> None:
-        """Reject numbers that no physical robot can have."""
+        """Reject numbers that no physical robot can have.
+
+        Every number must be finite and > 0, or >= 0 where its bounds reach down to 0 (the
+        payload): the scenario bounds themselves are checked when a scenario is read.
+        """
         for item in dataclasses.fields(self):
             value = getattr(self, item.name)
             if isinstance(value, bool) or not isinstance(value, float | int):
                 continue
             if not math.isfinite(value):
                 raise ConfigError(f"robot.{item.name}: must be finite, got {value}")
-            if item.name != "payload_mass_kg" and value <= 0:
+            if item.metadata.get("ge", math.inf) <= 0:
+                if value < 0:
+                    raise ConfigError(f"robot.{item.name}: must be >= 0, got {value}")
+            elif value <= 0:
                 raise ConfigError(f"robot.{item.name}: must be > 0, got {value}")
-        if self.payload_mass_kg < 0:
-            raise ConfigError(f"robot.payload_mass_kg: must be >= 0, got {self.payload_mass_kg}")
         if self.tyre_shape not in TYRE_SHAPES:
             raise ConfigError(
                 f"robot.tyre_shape: {self.tyre_shape!r} not one of {', '.join(TYRE_SHAPES)}"

@@ -274,3 +274,106 @@ def test_scenarios_md_top_level_table_matches_the_fields():
     steps = rows["physics_timestep_s"][0]
     assert steps == ", ".join(f"{v:g} ({k})" for k, v in DEFAULT_PHYSICS_TIMESTEP_S.items())
     assert rows["plant"][0] == f"`{PLANT_NAMES[0]}`"
+
+
+# --------------------------------------------------------------------------------------------
+# docs/model.md states the paper's numbers and bounds in prose tables: check them against it
+# --------------------------------------------------------------------------------------------
+def _model_md_rows(heading):
+    text = (ROOT / "docs/model.md").read_text()
+    section = text.split(heading, 1)[1].split("\n#", 1)[0]
+    rows = [line.strip("|").split("|") for line in section.splitlines() if line.startswith("| ")]
+    return [[cell.strip() for cell in row] for row in rows[1:]]
+
+
+def _first_number(text):
+    return float(re.match(r"\s*(-?[\d.]+(?:e-?\d+)?)", text)[1])
+
+
+MODEL_SYMBOLS = {
+    "m": "mass_kg",
+    "J": "yaw_inertia_kgm2",
+    "l": "wheelbase_m",
+    "b": "track_m",
+    "r": "wheel_radius_m",
+    "R": "driven_pulley_radius_m",
+    "R1": "driving_pulley_radius_m",
+    "k_g": "gearbox_ratio",
+    "tau_max": "motor_torque_limit_nm",
+    "f_k": "tyre_friction",
+    "k_span": "belt_span_stiffness_npm",
+    "c_eq": "drive_damping_nms",
+    "A_f": "shaft_friction_nm",
+}
+
+
+def test_model_md_numbers_are_the_parameters():
+    robot = RobotParams()
+    seen = set()
+    for _, symbol, value, _ in _model_md_rows("### 2.1 Numbers"):
+        if symbol in MODEL_SYMBOLS:
+            name = MODEL_SYMBOLS[symbol]
+            assert _first_number(value) == getattr(robot, name), symbol
+            seen.add(symbol)
+    assert seen == set(MODEL_SYMBOLS)
+
+
+def test_model_md_drivetrain_bounds_are_the_override_bounds():
+    meta = {f.name: f.metadata for f in override_fields()}
+    by_symbol = {
+        "J_m": "motor_inertia_kgm2",
+        "J_g": "gearbox_inertia_kgm2",
+        "J_R": "driven_pulley_inertia_kgm2",
+        "J_r": "wheel_spin_inertia_kgm2",
+        "A_f": "shaft_friction_nm",
+    }
+    damping = []
+    for parameter, bounds, _ in _model_md_rows("### 2.2 Drivetrain bounds"):
+        symbol = parameter.split()[-1]
+        match = re.match(r"([\d.]+)-([\d.]+) (kg cm\^2|kg m\^2|N m s/rad|N m)$", bounds)
+        if symbol in ("c_t", "c_r"):
+            damping.append((float(match[1]), float(match[2])))
+        if symbol not in by_symbol:
+            continue
+        field_meta = meta[by_symbol[symbol]]
+        scale = field_meta["paper_unit"][1] if match[3] == "kg cm^2" else 1.0
+        assert (float(match[1]) * scale, float(match[2]) * scale) == pytest.approx(
+            (field_meta["ge"], field_meta["le"])
+        ), symbol
+        del by_symbol[symbol]
+    assert not by_symbol
+    drive = meta["drive_damping_nms"]
+    assert [sum(pair) for pair in zip(*damping, strict=True)] == pytest.approx(
+        [drive["ge"], drive["le"]]
+    )
+
+
+def _prose_numbers(robot):
+    """Phrases of the READMEs' prose that repeat RobotParams numbers, built from them."""
+    r = robot
+    mm = 1000
+    return {
+        "README.md": [
+            f"{r.suspension_sag_m * mm:g} mm static sag, damping ratio "
+            f"{r.suspension_damping_ratio:g}, +-{r.suspension_bump_travel_m * mm:g} mm travel",
+            f"a torque-limited motor ({r.motor_torque_limit_nm:g} N m)",
+            f"(ratio {r.gearbox_ratio:g})",
+            f"(ratio {r.belt_ratio:g}, both belt spans)",
+            f"{r.mass_kg:g} kg, yaw inertia {r.yaw_inertia_kgm2:g} kg m^2, "
+            f"l = {r.wheelbase_m:g} m, b = {r.track_m:g} m, r = {r.wheel_radius_m:g} m",
+        ],
+        "mjcf/README.md": [
+            f"gear {r.gearbox_ratio:g} and a torque limit of +-{r.motor_torque_limit_nm:g} N m",
+            f"With h = {r.hinge_height_m:.2f} m and a = {r.arm_length_m:.2f} m that is "
+            f"{r.hinge_height_m / r.arm_length_m:.2f} F_x",
+            f"theta_gearbox = {r.belt_ratio:g} theta_wheel",
+        ],
+    }
+
+
+def test_readme_prose_repeats_the_parameters():
+    # Prose cannot be generated; where it repeats a number, the number must be RobotParams'.
+    for relative, phrases in _prose_numbers(RobotParams()).items():
+        text = " ".join((ROOT / relative).read_text().split())
+        for phrase in phrases:
+            assert phrase in text, f"{relative}: {phrase!r} (from RobotParams) not found"
