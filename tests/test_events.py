@@ -8,7 +8,7 @@ import pytest
 from ssmr_mj import names
 from ssmr_mj.controller import Controller
 from ssmr_mj.errors import ConfigError
-from ssmr_mj.events import (
+from ssmr_mj.faults import (
     BeltSlip,
     BeltToothSkip,
     EncoderDropout,
@@ -123,8 +123,8 @@ def test_belt_tooth_skip_releases_the_stretch_by_teeth_times_pitch():
     np.testing.assert_allclose(shifted, [math.copysign(0.01, stretch)] * 2)
     # The wheel then sits 0.01 m / R behind the gearbox: the belt angle offset shows it.
     r, r1 = sim.robot.driven_pulley_radius_m, sim.robot.driving_pulley_radius_m
-    gear = sim.data.qpos[sim._gear_q[2]]
-    wheel = sim.data.qpos[sim._wheel_q[2]]
+    gear = sim.data.joint(names.gearbox("rl")).qpos[0]
+    wheel = sim.data.joint(names.wheel("rl")).qpos[0]
     assert (r1 * gear - r * wheel) == pytest.approx(shifted[0], abs=0.002)
 
 
@@ -218,14 +218,29 @@ def test_reference_plant_events():
         plant_name="reference",
     )
     plant.reset(InitialState())
-    _drive(plant, 0.0, 0.2)
-    assert base._m == pytest.approx(27.0) and base.tyre_friction == (0.4,) * 4
-    _drive(plant, 0.0, 0.15)
-    assert base.disturbance == pytest.approx((0.0, 50.0, 0.0))  # heading 0: world = body
+    obs = _drive(plant, 0.0, 0.2)[-1]
+    np.testing.assert_allclose(obs.wheel_normal_load_n, 27.0 * GRAVITY_MPS2 / 4)
+    assert base.tyre_friction == (0.4,) * 4
+    assert base.applied_disturbance() == (0.0, 0.0, 0.0)
+    pushed = _drive(plant, 0.0, 0.15)[-1]
+    assert base.applied_disturbance() == pytest.approx((0.0, 50.0, 0.0))  # heading 0
+    assert pushed.body_velocity[1] > 0.01  # 50 N sideways on 27 kg for 0.05 s
     _drive(plant, 0.0, 0.1)
-    assert base.disturbance == (0.0, 0.0, 0.0)
-    plant.reset(InitialState())
-    assert base._m == pytest.approx(18.0) and base.tyre_friction == (0.6,) * 4
+    assert base.applied_disturbance() == (0.0, 0.0, 0.0)
+    obs = plant.reset(InitialState())
+    np.testing.assert_allclose(obs.wheel_normal_load_n, 18.0 * GRAVITY_MPS2 / 4)
+    assert base.tyre_friction == (0.6,) * 4
+
+
+def test_reference_push_is_a_world_frame_force_turned_with_the_heading():
+    base = ReferencePlant()
+    plant = EventPlant(
+        base, [Push(t_s=0.0, force_n=(0.0, 40.0), duration_s=1.0)], rng=_rng(), plant_name="ref"
+    )
+    plant.reset(InitialState(yaw_rad=math.pi / 2))  # facing world +y: the push is ahead
+    assert base.applied_disturbance() == pytest.approx((40.0, 0.0, 0.0), abs=1e-12)
+    obs = _drive(plant, 0.0, 0.2)[-1]
+    assert obs.body_velocity[0] > 0.05 and abs(obs.body_velocity[1]) < 1e-3
 
 
 def test_reference_plant_rejects_what_it_cannot_model():
@@ -273,7 +288,7 @@ FAULT_SCENARIOS = [
 ]
 
 
-def test_library_has_a_scenario_for_every_fault_kind():
+def test_library_has_a_scenario_for_every_built_in_fault_kind():
     kinds = {e.kind for name in FAULT_SCENARIOS for e in load_scenario(name).events}
     assert kinds == {
         "payload_step",
