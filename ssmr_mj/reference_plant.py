@@ -32,13 +32,14 @@ point of the Euler map exactly as of the ODE. ``tests/test_reference_plant.py`` 
 from __future__ import annotations
 
 import math
+from typing import ClassVar
 
 import numpy as np
 
 from ssmr_mj.errors import ConfigError, PhysicsError
 from ssmr_mj.observation import Observation
 from ssmr_mj.params import CHI, GRAVITY_MPS2, SIGMA, RobotParams
-from ssmr_mj.plant import InitialState
+from ssmr_mj.plant import Capability, InitialState, unsupported
 
 MAX_PHYSICS_TIMESTEP_S = 5.0e-4
 """Largest allowed physics step, s: S_f's linear zone is ~0.01 m/s wide (docs/model.md §4)."""
@@ -64,6 +65,11 @@ class ReferencePlant:
         tyre_friction: f_k per wheel (4,); defaults to ``robot.tyre_friction`` for all.
         tyre_force_n: (4, 2) longitudinal and lateral tyre forces at the last physics step, N.
     """
+
+    fault_capabilities: ClassVar[frozenset[Capability]] = frozenset(
+        {Capability.PAYLOAD_MASS, Capability.GROUND_FRICTION, Capability.CHASSIS_WRENCH}
+    )
+    """Planar, rigid belts, no suspension: the payload is a mass only (no position)."""
 
     def __init__(
         self,
@@ -128,6 +134,9 @@ class ReferencePlant:
         self._acc = (0.0, 0.0)
         self._loads = [self._static_load_n] * 4
         self.tyre_force_n = np.zeros((4, 2))
+        self._wrench_world: tuple[float, float, float] | None = None
+        self._held_disturbance = self.disturbance
+        self._fault_saved: tuple[tuple[float, ...], tuple[float, ...]] | None = None
 
     # --- Plant protocol --------------------------------------------------------------------
     @property
@@ -173,6 +182,7 @@ class ReferencePlant:
         if len(tau) != 4:
             raise ConfigError(f"motor_torque_nm: need 4 values, got {len(tau)}")
         self._tau = tau
+        self._held_disturbance = self.applied_disturbance()
         wheel_torque = [self._k * x for x in tau]
         h = self.physics_timestep_s
         advance = self._euler if self.integrator == "euler" else self._rk4
@@ -181,6 +191,82 @@ class ReferencePlant:
         self._t += self.control_period_s
         self._check_finite()
         return self._observe()
+
+    # --- faults (ssmr_mj.plant.FaultTarget) ------------------------------------------------
+    def applied_disturbance(self) -> tuple[float, float, float]:
+        """Returns the body disturbance (d_x N, d_y N, d_phi N m) the next period holds.
+
+        ``disturbance`` plus the chassis wrench, rotated into the body frame at the current
+        heading (held over the period, like the command).
+        """
+        if self._wrench_world is None:
+            return self.disturbance
+        fx, fy, tz = self._wrench_world
+        c, s = math.cos(self._state[2]), math.sin(self._state[2])
+        base = self.disturbance
+        return (base[0] + c * fx + s * fy, base[1] - s * fx + c * fy, base[2] + tz)
+
+    def _save_fault_defaults(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        # What restore_fault_defaults returns to: the settings before the first fault.
+        if self._fault_saved is None:
+            self._fault_saved = (self.tyre_friction, self.disturbance)
+        return self._fault_saved
+
+    def restore_fault_defaults(self) -> None:
+        """Undoes every fault change: the payload, the friction and the chassis wrench."""
+        self.tyre_friction, self.disturbance = self._save_fault_defaults()
+        self._wrench_world = None
+        self._set_mass(self.robot.total_mass_kg)
+
+    def set_payload(
+        self, mass_kg: float, offset_m: tuple[float, float, float] | None = None
+    ) -> None:
+        """Sets the payload mass, kg (the planar model has no payload position).
+
+        Raises:
+            ConfigError: ``offset_m`` given.
+        """
+        if offset_m is not None:
+            raise unsupported("reference", Capability.PAYLOAD_POSITION)
+        self._save_fault_defaults()
+        self._set_mass(self.robot.mass_kg + mass_kg)
+
+    def _set_mass(self, mass_kg: float) -> None:
+        # m and m g / 4 are all the equations read of the mass (see _rates).
+        self._m = mass_kg
+        self._static_load_n = mass_kg * GRAVITY_MPS2 / 4
+        if not self.load_transfer:
+            self._loads = [self._static_load_n] * 4
+
+    def set_ground_friction(self, friction_mu: float) -> None:
+        """Sets f_k of all four tyres."""
+        self._save_fault_defaults()
+        self.tyre_friction = (float(friction_mu),) * 4
+
+    def apply_chassis_wrench(
+        self, force_x_n: float, force_y_n: float, torque_z_nm: float = 0.0
+    ) -> None:
+        """Holds a world-frame force, N, and yaw torque, N m, on top of ``disturbance``.
+
+        Each period rotates the force into the body frame at its starting heading.
+        """
+        self._save_fault_defaults()
+        if force_x_n == 0.0 and force_y_n == 0.0 and torque_z_nm == 0.0:
+            self._wrench_world = None
+        else:
+            self._wrench_world = (force_x_n, force_y_n, torque_z_nm)
+
+    def shift_belt(self, wheel: str, shift_m: float) -> None:
+        """Raises ConfigError: the belts are rigid."""
+        raise unsupported("reference", Capability.BELT)
+
+    def scale_belt(self, wheel: str, scale: float) -> None:
+        """Raises ConfigError: the belts are rigid."""
+        raise unsupported("reference", Capability.BELT)
+
+    def scale_damper(self, wheel: str, scale: float) -> None:
+        """Raises ConfigError: there is no suspension."""
+        raise unsupported("reference", Capability.DAMPER)
 
     # --- model ----------------------------------------------------------------------------
     def _update_loads(self) -> None:
@@ -217,7 +303,7 @@ class ReferencePlant:
             moment += sig * hb * fx + xi[i] * fy
             drag = self._c_eq * thd[i] + self._A_f * TWO_OVER_PI * math.atan(thd[i] / w0)
             thdd[i] = (wheel_torque[i] - r * fx - drag - self.wheel_bias_nm[i]) / self._J_eq
-        dx, dy, dphi = self.disturbance
+        dx, dy, dphi = self._held_disturbance
         a_x = (sum_fx + dx) / self._m
         a_y = (sum_fy + dy) / self._m
         return a_x + w * vy, a_y - w * vx, (moment + dphi) / self._J, thdd, a_x, a_y

@@ -443,7 +443,7 @@ def run_settings(
         "robot": _plain(plant.robot),
         "controller_robot": None if controller_robot is None else _plain(controller_robot),
         "controller": controller.name,
-        "gains": _plain(getattr(controller, "gains", None)) or {},
+        "gains": _plain(controller.gains) or {},
         "trajectory": {"name": trajectory_name(trajectory), "params": _plain(trajectory)},
         "terrain": terrain,
         "duration_s": duration_s,

@@ -512,8 +512,8 @@ def _parse_controller(raw: Any) -> ControllerSpec:
     except ConfigError as error:
         raise ConfigError(f"controller.name: {error}") from None
     gains = raw.get("gains", {})
-    gains_type = getattr(cls, "gains_type", None)
-    if gains_type is not None and dataclasses.is_dataclass(gains_type):
+    gains_type = cls.gains_type  # the registry checked it: None or a frozen dataclass
+    if gains_type is not None:
         gains = _check_gains(gains_type, gains, "controller.gains")
     elif not isinstance(gains, Mapping):
         raise ConfigError(f"controller.gains: must be a table, got {_short(gains)}")

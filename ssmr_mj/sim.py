@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import logging
 import math
+from typing import ClassVar
 
 import mujoco
 import numpy as np
@@ -16,7 +17,7 @@ from ssmr_mj import names
 from ssmr_mj.errors import ConfigError, PhysicsError
 from ssmr_mj.observation import Observation
 from ssmr_mj.params import SIGMA, WHEELS, RobotParams
-from ssmr_mj.plant import InitialState
+from ssmr_mj.plant import Capability, InitialState
 from ssmr_mj.robot_model import corner_geometry
 from ssmr_mj.scene import PhysicsOptions, build_spec, compile_spec
 from ssmr_mj.terrain import TerrainParams, ground_height, make_terrain
@@ -332,14 +333,17 @@ class Simulation:
         self._warning_counts[:] = self.data.warning.number
         self._mean_load = self.data.sensordata[self._load_slice].copy()
 
-    # --- scenario events (ssmr_mj.events) ----------------------------------------------------
-    # Small setters that ssmr_mj.events.EventPlant calls at an event's time. Each changes a
-    # model field MuJoCo reads on every step (body_mass/inertia/pos through mj_setConst,
-    # geom_friction at collision, tendon stiffness/damping/lengthspring in mj_passive,
-    # xfrc_applied in mj_forward), so the change acts from the next physics step on and a rerun
-    # is bit-identical. restore_event_defaults undoes all of them (EventPlant calls it at reset).
-    def _event_defaults(self) -> dict[str, np.ndarray]:
-        saved = getattr(self, "_event_saved", None)
+    # --- faults (ssmr_mj.plant.FaultTarget) ------------------------------------------------
+    # The fault operations of ssmr_mj.faults. Each changes a model field MuJoCo reads on every
+    # step (body_mass/inertia/pos through mj_setConst, geom_friction at collision, tendon
+    # stiffness/damping/lengthspring in mj_passive, xfrc_applied in mj_forward), so the change
+    # acts from the next physics step on and a rerun is bit-identical. restore_fault_defaults
+    # undoes all of them (EventPlant calls it at reset).
+    fault_capabilities: ClassVar[frozenset[Capability]] = frozenset(Capability)
+    """Every fault operation: MuJoCo models the payload, ground, belts and dampers."""
+
+    def _fault_defaults(self) -> dict[str, np.ndarray]:
+        saved = getattr(self, "_fault_saved", None)
         if saved is None:
             m = self.model
             saved = {
@@ -351,12 +355,12 @@ class Simulation:
                 "tendon_damping": m.tendon_damping.copy(),
                 "tendon_lengthspring": m.tendon_lengthspring.copy(),
             }
-            self._event_saved = saved
+            self._fault_saved = saved
         return saved
 
-    def restore_event_defaults(self) -> None:
-        """Undoes every scenario-event change to the model and clears the applied force."""
-        saved = self._event_defaults()
+    def restore_fault_defaults(self) -> None:
+        """Undoes every fault change to the model and clears the applied wrench."""
+        saved = self._fault_defaults()
         m = self.model
         mass_changed = not (
             np.array_equal(m.body_mass, saved["body_mass"])
@@ -376,7 +380,7 @@ class Simulation:
 
         The payload's inertia follows the model builder's rule (a small sphere-like body).
         """
-        self._event_defaults()
+        self._fault_defaults()
         m = self.model
         body = m.body(names.PAYLOAD).id
         m.body_mass[body] = mass_kg
@@ -389,25 +393,27 @@ class Simulation:
 
     def set_ground_friction(self, friction_mu: float) -> None:
         """Sets the sliding friction of the ground and the bumps (patches keep their own)."""
-        self._event_defaults()
+        self._fault_defaults()
         m = self.model
         for index in range(m.ngeom):
             name = m.geom(index).name
             if name == "ground" or name.startswith("bump_"):
                 m.geom_friction[index, 0] = friction_mu
 
-    def apply_push(self, force_x_n: float, force_y_n: float, torque_z_nm: float = 0.0) -> None:
+    def apply_chassis_wrench(
+        self, force_x_n: float, force_y_n: float, torque_z_nm: float = 0.0
+    ) -> None:
         """Applies a world-frame force, N, and yaw torque, N m, at the chassis CoM until changed."""
         body = self.model.body(names.CHASSIS).id
         self.data.xfrc_applied[body] = (force_x_n, force_y_n, 0.0, 0.0, 0.0, torque_z_nm)
 
-    def belt_tooth_skip(self, wheel: str, shift_m: float) -> None:
+    def shift_belt(self, wheel: str, shift_m: float) -> None:
         """Shifts the belt's rest length by ``shift_m``, m, in the direction that relaxes it.
 
         A skipped tooth releases the stretch the belt held: the wheel then lags (or leads) the
         gearbox by shift / R.
         """
-        self._event_defaults()
+        self._fault_defaults()
         m, d = self.model, self.data
         tendon = m.tendon(names.belt(wheel)).id
         rest = m.tendon_lengthspring[tendon]
@@ -416,13 +422,13 @@ class Simulation:
 
     def scale_belt(self, wheel: str, scale: float) -> None:
         """Sets the belt's stiffness and damping to ``scale`` times their nominal values."""
-        saved = self._event_defaults()
+        saved = self._fault_defaults()
         tendon = self.model.tendon(names.belt(wheel)).id
         self.model.tendon_stiffness[tendon] = scale * saved["tendon_stiffness"][tendon]
         self.model.tendon_damping[tendon] = scale * saved["tendon_damping"][tendon]
 
     def scale_damper(self, wheel: str, scale: float) -> None:
         """Sets the suspension damper's damping to ``scale`` times its nominal value."""
-        saved = self._event_defaults()
+        saved = self._fault_defaults()
         tendon = self.model.tendon(names.damper(wheel)).id
         self.model.tendon_damping[tendon] = scale * saved["tendon_damping"][tendon]

@@ -37,8 +37,11 @@ import numpy as np
 from ssmr_mj.batch import BatchSpec, RunTask, expand_batch, load_batch, run_batch
 from ssmr_mj.batch.executors import default_workers, max_workers
 from ssmr_mj.batch.signals import INTERRUPTED_EXIT_CODE, BatchInterrupted, termination_signals
+from ssmr_mj.controllers.chassis_arc import ChassisArcGains
+from ssmr_mj.controllers.presets import default_preset, preset_names
 from ssmr_mj.errors import ConfigError, SsmrError
 from ssmr_mj.metrics import PAPER_METRIC_KEYS
+from ssmr_mj.registry import BUILTINS, gain_presets
 from ssmr_mj.scenario import read_toml, scenario_from_dict
 from ssmr_mj.scenario_run import STATUS_COMPLETED, log_path, read_record
 from ssmr_mj.tomlio import dumps
@@ -72,10 +75,10 @@ QUICK_DURATION_S = {"s": 5.0, "figure8": 20.0}
 PAPER_BATCH = "paper"
 """The library batch this command reports on (``scenarios/paper.toml``)."""
 
-DEFAULT_PRESET = "tuned"
+DEFAULT_PRESET = default_preset(ChassisArcGains)
 """The chassis ARC's own default preset: asking for it changes no run."""
 
-PRESET_CONTROLLERS = ("dynamic_arc", "coordinated_arc")
+PRESET_CONTROLLERS = tuple(name for name in BUILTINS if "chassis" in gain_presets(name))
 """The controllers with a chassis ARC (``--preset`` sets their ``chassis.preset`` gain)."""
 
 FIGURES_DIR = "figures"
@@ -101,7 +104,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         choices=("both", "reference", "mujoco"),
         help="run and report this plant only (restricts the batch's plant sweep)",
     )
-    p.add_argument("--preset", default=DEFAULT_PRESET, choices=("tuned", "paper"))
+    p.add_argument("--preset", default=DEFAULT_PRESET, choices=preset_names(ChassisArcGains))
     p.add_argument(
         "--lookahead", type=float, default=None, help="L, m (default: the scenarios' own, 0.3)"
     )

@@ -266,18 +266,15 @@ def resolve_scenario(args: argparse.Namespace) -> Scenario:
 
 def _check_has_chassis(name: Any) -> None:
     """Refuses ``--preset`` for a controller without a chassis ARC (names the flag)."""
-    import dataclasses
-
-    from ssmr_mj.registry import get_controller_class
+    from ssmr_mj.registry import gain_presets
 
     if not isinstance(name, str):
         name = "coordinated_arc"  # the default scenario's controller
     try:
-        gains_type = getattr(get_controller_class(name), "gains_type", None)
+        blocks = gain_presets(name)
     except ConfigError:
         return  # an unknown name is reported as --controller's error
-    fields = {f.name for f in dataclasses.fields(gains_type)} if gains_type else set()
-    if "chassis" not in fields:
+    if "chassis" not in blocks:
         raise ConfigError(f"--preset: controller {name!r} has no chassis ARC")
 
 
