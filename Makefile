@@ -10,7 +10,7 @@ LOCK := requirements.lock
 LOCK_EXTRAS := test,ray,video
 LOCK_VENV := .venv-lock
 
-.PHONY: demo drive test lint format bench mjcf lock clean
+.PHONY: demo drive test lint format bench mjcf docs lock clean
 
 # The lock pins pip and setuptools too; the project itself installs without resolving anything
 # (--no-deps) and builds with the locked setuptools (--no-build-isolation).
@@ -60,6 +60,10 @@ bench: $(STAMP)
 
 mjcf: $(STAMP)
 	$(VENV)/bin/ssmr mjcf --out mjcf
+
+# Rewrite the generated tables in mjcf/README.md and docs/scenarios.md (a test checks them).
+docs: $(STAMP)
+	$(PY) -m ssmr_mj.docs_tables
 
 clean:
 	rm -rf $(VENV) $(LOCK_VENV) build dist *.egg-info

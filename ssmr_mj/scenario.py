@@ -490,6 +490,16 @@ def _check_gains(gains_type: type, values: Any, where: str) -> dict[str, Any]:
     return out
 
 
+_TYRE_FRICTION_BOUNDS = {
+    k: v
+    for k, v in {f.name: f for f in dataclasses.fields(RobotParams)}[
+        "tyre_friction"
+    ].metadata.items()
+    if k in ("ge", "gt", "le", "lt")
+}
+"""Bounds of a told friction f_k: those of ``RobotParams.tyre_friction``."""
+
+
 def _parse_controller(raw: Any) -> ControllerSpec:
     from ssmr_mj.registry import get_controller_class
 
@@ -503,7 +513,8 @@ def _parse_controller(raw: Any) -> ControllerSpec:
     assumed = raw.get("assumed_friction")
     if assumed is not None:
         assumed = check_value(assumed, float, "controller.assumed_friction")
-        check_bounds(assumed, {"gt": 0.0, "le": 2.0}, "controller.assumed_friction")
+        # the same range as the true friction (robot.tyre_friction): one source, RobotParams
+        check_bounds(assumed, _TYRE_FRICTION_BOUNDS, "controller.assumed_friction")
     name = raw.get("name", "coordinated_arc")
     if not isinstance(name, str):
         raise ConfigError(f"controller.name: must be a string, got {_short(name)}")
