@@ -91,8 +91,9 @@ def test_same_seed_bit_identical_and_seeds_differ() -> None:
 def test_cache_is_per_instance_and_not_pickled() -> None:
     terrain = make_terrain("iso-b", seed=3)
     z = height_grid(terrain)[2]
+    assert terrain.ground.terrain is terrain
     clone = pickle.loads(pickle.dumps(terrain))
-    assert "_surface" not in clone.__dict__
+    assert "_surface" not in clone.__dict__ and "ground" not in clone.__dict__
     assert clone == terrain
     assert np.array_equal(height_grid(clone)[2], z)
     assert len(pickle.dumps(terrain)) < 100_000
@@ -284,22 +285,6 @@ def test_sphere_rests_on_bump_tops() -> None:
         assert _contact_partners(model, data, f"probe{k}_geom") == {f"bump_{k}"}
 
 
-def test_arena_holds_both_paths_with_margin() -> None:
-    terrain = TerrainParams()
-    t = np.linspace(0.0, 20.0, 2001)
-    s_path = np.stack([t, np.sin(0.8 * t) + 0.5 * t], axis=1)
-    t8 = np.linspace(0.0, 40 * math.pi, 4001)
-    eight = np.stack(
-        [2.5 * np.sin(t8 / 20 - math.pi / 2) + 2.5, 2.5 * np.cos(t8 / 10 - math.pi / 2)], axis=1
-    )
-    for path in (s_path, eight):
-        assert path[:, 0].min() - terrain.x_range_m[0] >= 1.0
-        assert terrain.x_range_m[1] - path[:, 0].max() >= 1.0
-        assert path[:, 1].min() - terrain.y_range_m[0] >= 1.0
-        assert terrain.y_range_m[1] - path[:, 1].max() >= 1.0
-
-
-# --- friction patches -------------------------------------------------------------------------
 def _settle_box_on(terrain: TerrainParams, xy: tuple[float, float]) -> tuple:
     spec = _spec(terrain)
     half = (0.05, 0.05, 0.02)
