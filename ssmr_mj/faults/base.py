@@ -171,7 +171,8 @@ def event_to_dict(event: Event) -> dict[str, Any]:
 
 def check_supported(events: Sequence[Event], plant: str, where: str = "events") -> None:
     """Raises ConfigError if the named plant cannot model one of ``events``."""
-    check_capabilities(events, plant_capabilities(plant), plant, where)
+    if events:  # no events: no need to import the plant (MuJoCo's takes a while)
+        check_capabilities(events, plant_capabilities(plant), plant, where)
 
 
 def check_capabilities(
