@@ -36,7 +36,9 @@ class EncoderDropout(Event):
     kind: ClassVar[str] = "encoder_dropout"
     wheel: str = param("fl", "which wheel, or all", choices=WHEEL_OR_ALL)
     encoder: str = param("both", "wheel, motor or both encoders", choices=ENCODER_CHOICES)
-    mode: str = param("hold", "hold: the last reading; zero: reads 0", choices=("hold", "zero"))
+    mode: str = param(
+        "hold", "what it reads: the last reading (hold) or 0 (zero)", choices=("hold", "zero")
+    )
     duration_s: float | None = param(0.5, "how long, s (none: to the end)", gt=0.0)
 
     def corrupt(self, obs: Observation, context: SensorContext) -> Observation:
