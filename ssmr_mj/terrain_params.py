@@ -71,7 +71,8 @@ class TerrainParams:
     patches: tuple[Patch, ...] = dataclasses.field(default=(), metadata=_TABLE)
     """Friction patches, with any kind."""
     friction_mu: float = bounded(0.6, gt=0)
-    """Sliding friction coefficient of the ground and the bumps, dimensionless (SPEC f_k)."""
+    """Sliding friction coefficient of the ground and the bumps, dimensionless (f_k,
+    docs/model.md §2.1)."""
     torsional_friction_m: float = bounded(0.005, ge=0)
     """MuJoCo torsional friction of every terrain geom, m (used only with condim >= 4)."""
     rolling_friction_m: float = bounded(0.0001, ge=0)
