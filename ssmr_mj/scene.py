@@ -9,7 +9,7 @@ import mujoco
 from ssmr_mj.errors import ConfigError
 from ssmr_mj.params import RobotParams
 from ssmr_mj.robot_model import MassProperties, add_robot
-from ssmr_mj.terrain import add_terrain, make_terrain
+from ssmr_mj.terrain import TerrainParams, make_terrain
 
 
 @dataclass(frozen=True)
@@ -52,14 +52,14 @@ _CONES = {"elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC, "pyramidal": mujoco.mjtCon
 
 def build_spec(
     robot: RobotParams,
-    terrain: object | None = None,
+    terrain: TerrainParams | None = None,
     physics: PhysicsOptions | None = None,
 ) -> tuple[mujoco.MjSpec, MassProperties]:
     """Returns the scene's spec and the robot's derived mass properties.
 
     Args:
         robot: the robot's parameters.
-        terrain: a ``ssmr_mj.terrain.TerrainParams``; None means a flat plane.
+        terrain: the ground (its kind builds itself into the spec); None means a flat plane.
         physics: solver settings; None means the defaults.
     """
     physics = physics or PhysicsOptions()
@@ -73,7 +73,7 @@ def build_spec(
     spec.worldbody.add_light(
         name="sun", pos=[0, 0, 6], dir=[0.2, 0.3, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
     )
-    add_terrain(spec, terrain if terrain is not None else make_terrain("flat"))
+    (terrain if terrain is not None else make_terrain("flat")).build(spec)
     props = add_robot(spec, robot)
     return spec, props
 
