@@ -62,7 +62,7 @@ __all__ = [
 ]
 
 KINDS = tuple(load_kinds())
-"""Allowed values of ``TerrainParams.kind`` (every registered ``TerrainKind``)."""
+"""Allowed values of ``TerrainParams.kind``: the kinds registered at import (``load_kinds``)."""
 
 
 def add_terrain(spec: mujoco.MjSpec, terrain: TerrainParams) -> None:
