@@ -34,7 +34,7 @@ import numpy as np
 from ssmr_mj.terrain_features import BUMP_SHAPES, Bump, Patch, Ramp
 from ssmr_mj.terrain_kind import HeightfieldKind, PlaneKind, TerrainKind, load_kinds
 from ssmr_mj.terrain_kind_steps import BUMP_SINK_M
-from ssmr_mj.terrain_params import MIN_CELL_M, TerrainParams
+from ssmr_mj.terrain_params import MIN_CELL_M, TerrainParams, s_path_arena
 from ssmr_mj.terrain_patches import patches_along_path
 from ssmr_mj.terrain_presets import PRESET_NAMES, PRESETS, make_terrain, on_s_path
 
@@ -59,6 +59,7 @@ __all__ = [
     "make_terrain",
     "on_s_path",
     "patches_along_path",
+    "s_path_arena",
 ]
 
 KINDS = tuple(load_kinds())

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -23,6 +24,7 @@ from ssmr_mj.terrain_fields import bounded, check_fields, from_mapping
 from ssmr_mj.terrain_grid import Surface, build_surface
 from ssmr_mj.terrain_kind import TerrainKind, load_kinds
 from ssmr_mj.terrain_patches import add_patches, with_patches
+from ssmr_mj.trajectories import STrajectory
 
 MIN_CELL_M = 0.005
 """Finest heightfield cell, m: below it even a small arena needs more grid nodes than allowed."""
@@ -31,6 +33,23 @@ MAX_NODES = 1 << 23
 """Most grid nodes an arena may have."""
 
 _TABLE = {"table": True}  # a feature field: a table (or list of tables) of its own
+
+
+def s_path_arena() -> tuple[tuple[float, float], tuple[float, float]]:
+    """Returns the default arena (x_range_m, y_range_m), m: the S path's extent with margin.
+
+    The extent is ``STrajectory().bounds()`` (x in [0, 20] m, y in [0, 10.04] m); the margin is
+    3 m along x and above, and 4 m below its start so that the figure-eight (y >= -2.5 m) fits
+    with 1.5 m; rounded out to whole metres: x in [-3, 23] m, y in [-4, 14] m.
+    """
+    (x0, x1), (y0, y1) = STrajectory().bounds()
+    return (
+        (float(math.floor(x0 - 3.0)), float(math.ceil(x1 + 3.0))),
+        (float(math.floor(y0 - 4.0)), float(math.ceil(y1 + 3.0))),
+    )
+
+
+_ARENA = s_path_arena()
 
 
 @dataclass(frozen=True)
@@ -44,11 +63,12 @@ class TerrainParams:
     kind: str = "flat"
     """Base surface, a registered ``TerrainKind``: "flat" (plane z = 0), "iso" (ISO 8608 rough
     heightfield), "steps" (plane with ``bumps``) or "ramp" (heightfield with ``ramp``)."""
-    x_range_m: tuple[float, float] = (-3.0, 23.0)
-    """Arena extent along world x, (min, max), m. Holds the S path (x to 20 m) with 3 m margin."""
-    y_range_m: tuple[float, float] = (-4.0, 14.0)
-    """Arena extent along world y, (min, max), m. Holds the S path (y to 11 m) and the
-    figure-eight (y in [-2.5, 2.5]) with margin."""
+    x_range_m: tuple[float, float] = _ARENA[0]
+    """Arena extent along world x, (min, max), m. Default (-3, 23): the S path (x to 20 m) with
+    3 m margin (``s_path_arena``)."""
+    y_range_m: tuple[float, float] = _ARENA[1]
+    """Arena extent along world y, (min, max), m. Default (-4, 14): the S path (y to 10.04 m)
+    and the figure-eight (y in [-2.5, 2.5]) with margin (``s_path_arena``)."""
     cell_m: float = bounded(0.10, ge=MIN_CELL_M)
     """Grid spacing of the heightfield (and of ``height_grid``), m. Both extents must be whole
     multiples of it. 10 cm: the contact study (mjcf/README.md) found it ~30% faster than 5 cm

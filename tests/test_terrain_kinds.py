@@ -22,6 +22,7 @@ from ssmr_mj.terrain import (
     load_kinds,
     make_terrain,
     on_s_path,
+    s_path_arena,
 )
 from ssmr_mj.terrain_kind_flat import FlatGround
 from ssmr_mj.terrain_kind_iso import IsoGround
@@ -135,6 +136,7 @@ def test_s_path_bounds_are_exact() -> None:
 
 def test_default_arena_holds_both_paths_with_margin() -> None:
     terrain = TerrainParams()
+    assert (terrain.x_range_m, terrain.y_range_m) == s_path_arena() == ((-3, 23), (-4, 14))
     (sx0, sx1), (sy0, sy1) = STrajectory().bounds()
     eight = FigureEight()
     t8 = np.linspace(0.0, eight.default_duration_s, 4001)
