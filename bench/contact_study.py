@@ -24,9 +24,9 @@ import time
 import mujoco
 import numpy as np
 
-from ssmr_mj.params import RobotParams
-from ssmr_mj.plant import InitialState
-from ssmr_mj.sim import Simulation
+from ssmr_mj.plants.base import InitialState
+from ssmr_mj.plants.mujoco import Simulation
+from ssmr_mj.robot.params import RobotParams
 from ssmr_mj.terrain import Ramp, TerrainParams
 
 ARENA = {"x_range_m": (-3.0, 12.0), "y_range_m": (-4.0, 4.0)}

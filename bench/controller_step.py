@@ -14,10 +14,10 @@ import time
 
 import numpy as np
 
-from ssmr_mj.controller import ControlContext
-from ssmr_mj.reference_plant import ReferencePlant
-from ssmr_mj.registry import create_controller
-from ssmr_mj.trajectories import initial_state_on_trajectory, make_trajectory
+from ssmr_mj.plants.reference import ReferencePlant
+from ssmr_mj.run.registry import create_controller
+from ssmr_mj.task.controller import ControlContext
+from ssmr_mj.task.trajectories import initial_state_on_trajectory, make_trajectory
 
 
 def bench(name: str, duration_s: float, lookahead_m: float = 0.3) -> tuple[float, float, float]:

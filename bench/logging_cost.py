@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ssmr_mj.mcaplog import RunLogger, Transform, open_log, run_metadata, to_ns, yaw_quat_wxyz
-from ssmr_mj.observation import Observation
+from ssmr_mj.log.mcap import RunLogger, Transform, open_log, run_metadata, to_ns, yaw_quat_wxyz
+from ssmr_mj.plants.observation import Observation
 
 CONTROL_PERIOD_S = 0.01
 BARE_STEP_US = (

@@ -16,11 +16,11 @@ import tempfile
 import time
 from pathlib import Path
 
+from ssmr_mj.log.scenario import scenario_logger
 from ssmr_mj.replay import load_run, metrics_from_log
-from ssmr_mj.scenario import scenario_from_dict
-from ssmr_mj.scenario_logging import scenario_logger
-from ssmr_mj.scenario_run import run_scenario
-from ssmr_mj.trajectories import make_trajectory
+from ssmr_mj.run.scenario_run import run_scenario
+from ssmr_mj.scenario.core import scenario_from_dict
+from ssmr_mj.task.trajectories import make_trajectory
 
 
 def one_run(duration: float, folder: Path, log_rate: int | None) -> tuple[float, object]:

@@ -11,8 +11,8 @@ import time
 
 import numpy as np
 
-from ssmr_mj.plant import InitialState
-from ssmr_mj.sim import Simulation
+from ssmr_mj.plants.base import InitialState
+from ssmr_mj.plants.mujoco import Simulation
 
 
 def measure(terrain: str, seconds: float, timestep_s: float) -> tuple[float, float]:

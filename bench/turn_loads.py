@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import argparse
 
-from ssmr_mj.params import RobotParams
-from ssmr_mj.suspension_study import steady_turn
+from ssmr_mj.robot.params import RobotParams
+from ssmr_mj.robot.suspension_study import steady_turn
 
 
 def main() -> None:

@@ -1,1 +1,1 @@
-"""Built-in controllers, registered by name in ``ssmr_mj.registry``."""
+"""Built-in controllers, registered by name in ``ssmr_mj.run.registry``."""

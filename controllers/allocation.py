@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 from ssmr_mj.controllers.tyre import inverse_slip
 from ssmr_mj.errors import ConfigError
-from ssmr_mj.params import CHI, GRAVITY_MPS2, SIGMA, RobotParams
+from ssmr_mj.robot.params import CHI, GRAVITY_MPS2, SIGMA, RobotParams
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 from ssmr_mj.controllers.adaptation import ProjectedAdaptation
 from ssmr_mj.errors import ConfigError
-from ssmr_mj.params import SIGMA, RobotParams
+from ssmr_mj.robot.params import SIGMA, RobotParams
 
 TWO_OVER_PI = 2.0 / math.pi
 

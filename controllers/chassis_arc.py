@@ -34,7 +34,7 @@ import numpy as np
 from ssmr_mj.controllers.adaptation import ProjectedAdaptation
 from ssmr_mj.controllers.presets import preset_values, register_presets
 from ssmr_mj.errors import ConfigError
-from ssmr_mj.params import RobotParams
+from ssmr_mj.robot.params import RobotParams
 
 PAPER_GAIN = 4.6
 """The paper's K2 = 4.6 (Section 4.2): N s/m on h, N s/m / L^2 on n (docs/model.md §5.3)."""

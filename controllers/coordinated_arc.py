@@ -14,11 +14,11 @@ from typing import ClassVar
 
 import numpy as np
 
-from ssmr_mj.controller import ControlContext, Controller
 from ssmr_mj.controllers.allocation import AllocationSettings, ControlAllocation
 from ssmr_mj.controllers.belt_arc import BeltArc, BeltArcGains
 from ssmr_mj.controllers.chassis_arc import ChassisArc, ChassisArcGains
-from ssmr_mj.observation import Observation
+from ssmr_mj.plants.observation import Observation
+from ssmr_mj.task.controller import ControlContext, Controller
 
 
 @dataclass(frozen=True)

@@ -18,10 +18,10 @@ from typing import ClassVar
 
 import numpy as np
 
-from ssmr_mj.controller import ControlContext, Controller
 from ssmr_mj.controllers.chassis_arc import ChassisArc, ChassisArcGains
-from ssmr_mj.observation import Observation
-from ssmr_mj.params import SIGMA
+from ssmr_mj.plants.observation import Observation
+from ssmr_mj.robot.params import SIGMA
+from ssmr_mj.task.controller import ControlContext, Controller
 
 
 @dataclass(frozen=True)

@@ -1,1 +1,1 @@
-"""Exported MJCF snapshots of the robot and scenes (built from ``ssmr_mj.params``)."""
+"""Exported MJCF snapshots of the robot and scenes (built from ``ssmr_mj.robot.params``)."""

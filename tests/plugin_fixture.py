@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ssmr_mj.controller import Controller
+from ssmr_mj.task.controller import Controller
 from ssmr_mj.controllers.presets import preset_values, register_presets
 
 

@@ -12,7 +12,7 @@ Output folder::
 
 A run's record is written by this process as soon as its future completes, atomically; a
 failed or diverged run is recorded with its reason and the batch goes on. ``resume`` skips the
-runs ``ssmr_mj.scenario_run.is_run_complete`` accepts (record and log both final).
+runs ``ssmr_mj.run.scenario_run.is_run_complete`` accepts (record and log both final).
 
 Order: check everything (backend, workers, run count, every run, ``--out``), then lock the
 folder, then write. A termination signal stops the pool, records the runs that had finished,
@@ -49,7 +49,7 @@ from ssmr_mj.batch.outputs import write_csv, write_manifest, write_markdown, wri
 from ssmr_mj.batch.signals import BatchInterrupted, termination_signals
 from ssmr_mj.batch.spec import BatchSpec
 from ssmr_mj.batch.worker import run_task
-from ssmr_mj.scenario_run import (
+from ssmr_mj.run.scenario_run import (
     STATUS_FAILED,
     is_run_complete,
     log_path,

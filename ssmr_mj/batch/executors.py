@@ -32,8 +32,8 @@ BACKENDS = ("inline", "process", "ray")
 
 PRELOAD_MODULES = [
     "ssmr_mj.batch.worker",
-    "ssmr_mj.scenario_logging",
-    "ssmr_mj.sim",
+    "ssmr_mj.log.scenario",
+    "ssmr_mj.plants.mujoco",
     "ssmr_mj.controllers.coordinated_arc",
 ]
 """Imported once by the forkserver, so each forked worker starts warm."""

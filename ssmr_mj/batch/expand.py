@@ -17,7 +17,8 @@ import numpy as np
 
 from ssmr_mj.batch.spec import MAX_RUNS, BatchSpec
 from ssmr_mj.errors import ConfigError
-from ssmr_mj.scenario import Scenario, read_toml, scenario_from_dict, set_key_path
+from ssmr_mj.run.registry import allowed_imports
+from ssmr_mj.scenario.core import Scenario, read_toml, scenario_from_dict, set_key_path
 
 
 @dataclass(frozen=True)
@@ -41,8 +42,6 @@ class RunTask:
         ``allowed_imports`` carries the ``module:Class`` paths the user allowed on the
         command line, so a worker process resolves the same controller names as the driver.
         """
-        from ssmr_mj.registry import allowed_imports
-
         return {
             "run_id": self.run_id,
             "scenario": self.scenario.to_dict(),

@@ -17,8 +17,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ssmr_mj.metrics import METRIC_UNITS, PAPER_METRIC_KEYS
-from ssmr_mj.scenario_run import STATUS_COMPLETED, write_text_atomic
+from ssmr_mj.run.scenario_run import STATUS_COMPLETED, write_text_atomic
+from ssmr_mj.task.metrics import METRIC_UNITS, PAPER_METRIC_KEYS
 
 PLOT_METRICS = ("e_pos_rms", "e_x_rms", "e_y_rms", "e_r_rms")
 """Metrics drawn in the summary plots, one figure each."""

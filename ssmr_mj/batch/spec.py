@@ -40,7 +40,7 @@ from pathlib import Path
 from typing import Any
 
 from ssmr_mj.errors import ConfigError
-from ssmr_mj.scenario import (
+from ssmr_mj.scenario.core import (
     MAX_NAME_LENGTH,
     NAME_PATTERN,
     UNCERTAIN_PARAMETERS,
@@ -48,7 +48,7 @@ from ssmr_mj.scenario import (
     find_scenario_file,
     parse_toml,
 )
-from ssmr_mj.tomlio import check_bounds, short_repr
+from ssmr_mj.scenario.tomlio import check_bounds, short_repr
 
 MAX_RUNS = 100_000
 """Largest batch ``expand_batch`` builds (a typo in a sweep should not eat the machine): the

@@ -9,16 +9,19 @@ from __future__ import annotations
 import traceback
 from typing import Any
 
-from ssmr_mj.run_logging import DEFAULT_PLOT_EVERY
-from ssmr_mj.scenario_run import (
+from ssmr_mj.log.run import DEFAULT_PLOT_EVERY
+from ssmr_mj.log.scenario import scenario_logger
+from ssmr_mj.run.registry import allow_import
+from ssmr_mj.run.scenario_run import (
     STATUS_FAILED,
     outcome_record,
     run_scenario,
 )
+from ssmr_mj.scenario.core import scenario_from_dict
 
 
 def run_task(payload: dict[str, Any]) -> dict[str, Any]:
-    """Runs one batch run and returns its record (``ssmr_mj.scenario_run.outcome_record``).
+    """Runs one batch run and returns its record (``ssmr_mj.run.scenario_run.outcome_record``).
 
     Never raises for a bad run: a scenario that fails to build, a controller error or a
     divergence comes back as a record with status failed or diverged and the reason. With a
@@ -30,10 +33,6 @@ def run_task(payload: dict[str, Any]) -> dict[str, Any]:
             optional ``log_path`` (str), ``log_rate`` (plotting channels every this many
             control periods) and ``allowed_imports`` (``module:Class`` paths).
     """
-    from ssmr_mj.registry import allow_import
-    from ssmr_mj.scenario import scenario_from_dict
-    from ssmr_mj.scenario_logging import scenario_logger
-
     run_id = payload["run_id"]
     try:
         for target in payload.get("allowed_imports", ()):

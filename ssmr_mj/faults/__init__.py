@@ -3,7 +3,7 @@
 Each kind is one class (``ssmr_mj.faults.base.Event``): its scenario fields, the plant
 capabilities it needs, and what it does at its start and end, to the command, to the chassis
 and to the sensors. Defining it registers its ``kind``. ``EventPlant`` schedules a scenario's
-events on a plant through the ``ssmr_mj.plant.FaultTarget`` operations; the table of kinds in
+events on a plant through the ``ssmr_mj.plants.base.FaultTarget`` operations; the table of kinds in
 docs/scenarios.md is generated from the classes (``python -m ssmr_mj.faults.docs``).
 
 Modules: ``base`` (the base class, registry, TOML form), one module per family

@@ -14,7 +14,7 @@ from ssmr_mj.faults.base import (
     param,
     wheel_indices,
 )
-from ssmr_mj.params import WHEELS
+from ssmr_mj.robot.params import WHEELS
 
 
 @dataclass(frozen=True)

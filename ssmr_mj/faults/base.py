@@ -4,7 +4,7 @@ A fault is a frozen dataclass (its scenario fields) with behaviour. While it is 
 its ``t_s`` to its end, the schedule (``ssmr_mj.faults.schedule.EventPlant``) calls:
 
 - ``start(target)`` once, and ``end(target)`` once if it ends: change the plant through the
-  ``ssmr_mj.plant.FaultTarget`` operations (listed in ``requires``);
+  ``ssmr_mj.plants.base.FaultTarget`` operations (listed in ``requires``);
 - ``shape_command(t, command)`` every period: the motor command the plant gets;
 - ``chassis_wrench()`` every period: a force and torque on the chassis (forces superpose,
   so the schedule sums them);
@@ -24,10 +24,10 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ssmr_mj.errors import ConfigError
-from ssmr_mj.observation import Observation
-from ssmr_mj.params import WHEELS
-from ssmr_mj.plant import PLANT_CLASSES, Capability, FaultTarget, plant_capabilities
-from ssmr_mj.tomlio import build_dataclass, short_repr
+from ssmr_mj.plants.base import PLANT_CLASSES, Capability, FaultTarget, plant_capabilities
+from ssmr_mj.plants.observation import Observation
+from ssmr_mj.robot.params import WHEELS
+from ssmr_mj.scenario.tomlio import build_dataclass, short_repr
 
 WHEEL_CHOICES = WHEELS
 """Wheel names an event accepts."""
@@ -40,7 +40,7 @@ EVENT_TYPES: dict[str, type[Event]] = {}
 
 
 def param(default: Any, doc: str = "", **bounds: Any) -> Any:
-    """Returns a dataclass field with its doc and bounds (``ssmr_mj.tomlio`` checks them)."""
+    """Returns a dataclass field with its doc and bounds (``scenario.tomlio`` checks them)."""
     return field(default=default, metadata={"doc": doc, **bounds})
 
 

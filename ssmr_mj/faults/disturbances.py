@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from ssmr_mj.faults.base import Event, param
-from ssmr_mj.plant import Capability, FaultTarget
+from ssmr_mj.plants.base import Capability, FaultTarget
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ The table sits between two HTML comments (invisible in rendered Markdown)::
 Each row comes from one class: its ``kind``, the first line of its docstring, its fields'
 defaults, docs and bounds, and the plants whose ``fault_capabilities`` cover its ``requires``.
 ``python -m ssmr_mj.faults.docs`` rewrites the table in place; ``--check`` only reports it
-stale (exit code 1); ``tests/test_fault_docs.py`` fails when the committed table is stale.
+stale (exit code 1); ``tests/faults/test_fault_docs.py`` fails when the committed table is stale.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from ssmr_mj.faults.base import EVENT_TYPES, Event
-from ssmr_mj.plant import PLANT_CLASSES, plant_capabilities
+from ssmr_mj.plants.base import PLANT_CLASSES, plant_capabilities
 
 TABLE = "fault-kinds"
 DOC = Path(__file__).resolve().parents[2] / "docs" / "scenarios.md"

@@ -14,11 +14,11 @@ from typing import Any
 
 import numpy as np
 
-from ssmr_mj.controller import ControlContext, Controller
 from ssmr_mj.faults.base import Event, MotorCommand, SensorContext, check_capabilities
-from ssmr_mj.observation import Observation
-from ssmr_mj.params import RobotParams
-from ssmr_mj.plant import Capability, FaultTarget, InitialState, Plant
+from ssmr_mj.plants.base import Capability, FaultTarget, InitialState, Plant
+from ssmr_mj.plants.observation import Observation
+from ssmr_mj.robot.params import RobotParams
+from ssmr_mj.task.controller import ControlContext, Controller
 
 _TIME_EPS_S = 1e-9
 
@@ -27,9 +27,9 @@ EventCallback = Callable[[float, str], None]
 
 
 class EventPlant:
-    """Wraps a plant and applies timed events to it (implements ``ssmr_mj.plant.Plant``).
+    """Wraps a plant and applies timed events to it (implements ``ssmr_mj.plants.base.Plant``).
 
-    The wrapped plant is the events' ``ssmr_mj.plant.FaultTarget``; which events it can take
+    The wrapped plant is the events' ``ssmr_mj.plants.base.FaultTarget``; which events it can take
     is its ``fault_capabilities`` (none for a plant without them: then only command and
     sensor faults).
 

@@ -13,7 +13,7 @@ from typing import ClassVar
 import numpy as np
 
 from ssmr_mj.faults.base import WHEEL_OR_ALL, Event, SensorContext, param, wheel_indices
-from ssmr_mj.observation import Observation
+from ssmr_mj.plants.observation import Observation
 
 ENCODER_CHOICES = ("wheel", "motor", "both")
 """Which encoders a sensor fault hits."""

@@ -7,10 +7,10 @@
     run = load_run("logs/run.mcap")
     run.t_s, run.pose, run.wheel_speed_radps  # (n,), (n, 3), (n, 4)
     run.settings["controller"], run.metadata["run"]["seed"], run.status
-    run.series("/controller")  # any topic, through ssmr_mj.mcaplog.open_log
+    run.series("/controller")  # any topic, through ssmr_mj.log.mcap.open_log
 
-The arrays come from ``/replay``, which ``ssmr_mj.run_logging`` writes bit-exact every control
-period (the record of ``ssmr_mj.record.PERIOD_RECORD``), so they equal the arrays the run
+The arrays come from ``/replay``, which ``ssmr_mj.log.run`` writes bit-exact every control
+period (the record of ``ssmr_mj.task.record.PERIOD_RECORD``), so they equal the arrays the run
 itself scored; ``/command`` (also exact) is what ``--verify`` replays.
 """
 
@@ -28,20 +28,20 @@ from typing import Any
 import numpy as np
 
 from ssmr_mj.errors import ConfigError
-from ssmr_mj.mcaplog import LogFile, TruncatedLogWarning, open_log
-from ssmr_mj.mcaplog.errors import LogFileError, decoding
-from ssmr_mj.metrics import derived_series
-from ssmr_mj.params import RobotParams
-from ssmr_mj.record import RECORD_WIDTH, split
+from ssmr_mj.log.mcap import LogFile, TruncatedLogWarning, open_log
+from ssmr_mj.log.mcap.errors import LogFileError, decoding
+from ssmr_mj.log.run import SETTINGS_ATTACHMENT
 from ssmr_mj.replay.fastread import read_topics
-from ssmr_mj.run_logging import SETTINGS_ATTACHMENT
+from ssmr_mj.robot.params import RobotParams
+from ssmr_mj.task.metrics import derived_series
+from ssmr_mj.task.record import RECORD_WIDTH, split
 
 REPLAY_TOPIC = "/replay"
 """The bit-exact per-period channel the arrays come from."""
 
 
 def _columns(messages: list[dict[str, Any]]) -> dict[str, np.ndarray]:
-    """Decodes ``/replay`` messages into the record's series (``ssmr_mj.record.split``)."""
+    """Decodes ``/replay`` messages into the record's series (``ssmr_mj.task.record.split``)."""
     raw = b"".join(base64.b64decode(m["f64le_base64"]) for m in messages)
     table = np.frombuffer(raw, dtype="<f8").astype(float)
     return split(table.reshape(len(messages), RECORD_WIDTH))
@@ -57,7 +57,7 @@ class RunData:
         stop_reason: why reading stopped ("" for a complete file).
         settings: the ``run.json`` attachment (``{}`` if absent).
         metadata: metadata records by name (``run``, ``status``, ``recovery``...).
-        record: the per-period record by name (``ssmr_mj.record.PERIOD_RECORD``: ``t_s``,
+        record: the per-period record by name (``ssmr_mj.task.record.PERIOD_RECORD``: ``t_s``,
             ``pose``, ...), each also an attribute (``run.pose``).
         recorded_metrics: the metrics the run computed (``/metrics``), None if it did not
             complete.
@@ -115,7 +115,7 @@ class RunData:
 
     @property
     def log(self) -> LogFile:
-        """The log opened with ``ssmr_mj.mcaplog.open_log`` (for any other topic)."""
+        """The log opened with ``ssmr_mj.log.mcap.open_log`` (for any other topic)."""
         if self._log is None:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", TruncatedLogWarning)
@@ -128,7 +128,7 @@ class RunData:
 
 
 def load_run(path: str | os.PathLike[str]) -> RunData:
-    """Reads a run log written by ``ssmr_mj.run_logging``.
+    """Reads a run log written by ``ssmr_mj.log.run``.
 
     Args:
         path: the ``.mcap`` file; a truncated one gives its complete control periods.
@@ -143,7 +143,7 @@ def load_run(path: str | os.PathLike[str]) -> RunData:
     path = Path(path)
     read = read_topics(path, (REPLAY_TOPIC, "/metrics"))
     if REPLAY_TOPIC not in read.topics:
-        raise LogFileError(f"{path}: not a run log of ssmr_mj.run_logging (no {REPLAY_TOPIC})")
+        raise LogFileError(f"{path}: not a run log of ssmr_mj.log.run (no {REPLAY_TOPIC})")
     topics = read.topics
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncatedLogWarning)

@@ -1,12 +1,12 @@
 """Reading whole topics of a run log quickly: the message index, one ``json.loads`` per topic.
 
-``LogFile.series`` (``ssmr_mj.mcaplog``) parses every record of every chunk and decodes each
+``LogFile.series`` (``ssmr_mj.log.mcap``) parses every record of every chunk and decodes each
 message on its own, about 10 us a message; re-scoring a 126 s run (4 topics x 12,600
 messages in 126,000) that way takes longer than the 50x-faster-than-simulating goal allows.
 Here each chunk is decompressed once, the per-chunk message indexes (written uncompressed
 after each chunk) give the wanted messages' offsets, their JSON bodies are joined into one
 array and decoded with a single ``json.loads``. A truncated file (no summary) is read front to
-back with ``ssmr_mj.mcaplog.torn.IntactRecords`` up to its torn end. A damaged file raises
+back with ``ssmr_mj.log.mcap.torn.IntactRecords`` up to its torn end. A damaged file raises
 ``CorruptLogError`` (one line); any library error while decoding becomes that error too.
 """
 
@@ -25,11 +25,11 @@ from mcap.opcode import Opcode
 from mcap.reader import make_reader
 from mcap.records import Channel, Message
 
-from ssmr_mj.mcaplog.errors import CorruptLogError, decoding
-from ssmr_mj.mcaplog.files import open_for_reading
-from ssmr_mj.mcaplog.integrity import verify_log
-from ssmr_mj.mcaplog.scan import Damage, Source, chunk_bytes, read_raw
-from ssmr_mj.mcaplog.torn import IntactRecords
+from ssmr_mj.log.mcap.errors import CorruptLogError, decoding
+from ssmr_mj.log.mcap.files import open_for_reading
+from ssmr_mj.log.mcap.integrity import verify_log
+from ssmr_mj.log.mcap.scan import Damage, Source, chunk_bytes, read_raw
+from ssmr_mj.log.mcap.torn import IntactRecords
 
 _MESSAGE_HEAD = 1 + 8 + 2 + 4 + 8 + 8  # opcode, length, channel, sequence, log and publish time
 
@@ -157,7 +157,7 @@ def _read_stream(path: Path, topics: set[str]) -> tuple[dict[str, TopicData], st
 def read_topics(path: str | os.PathLike[str], topics: Iterable[str]) -> TopicsRead:
     """Reads and decodes every message of ``topics``.
 
-    The file's integrity is checked first (``ssmr_mj.mcaplog.integrity.verify_log``); every
+    The file's integrity is checked first (``ssmr_mj.log.mcap.integrity.verify_log``); every
     chunk read is CRC-checked again and every message index entry matched to its record.
 
     Args:

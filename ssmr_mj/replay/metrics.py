@@ -5,12 +5,12 @@ from __future__ import annotations
 import math
 import os
 
-from ssmr_mj.metrics import metrics_of_series
 from ssmr_mj.replay.data import RunData, load_run
+from ssmr_mj.task.metrics import metrics_of_series
 
 
 def metrics_from_run(run: RunData) -> dict[str, float]:
-    """Returns the metrics of the logged record (``ssmr_mj.metrics.metrics_of_series``).
+    """Returns the metrics of the logged record (``ssmr_mj.task.metrics.metrics_of_series``).
 
     The inputs are the bit-exact per-period channels and ``run.json``'s robot and lookahead,
     arranged exactly as ``run_closed_loop`` arranges its own arrays, so a completed run's

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ssmr_mj.params import SIGMA, WHEELS
 from ssmr_mj.replay.data import RunData
+from ssmr_mj.robot.params import SIGMA, WHEELS
 
 
 def _pyplot():

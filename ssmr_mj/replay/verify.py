@@ -1,9 +1,9 @@
 """Exact re-run of a logged scenario run (``ssmr replay --verify``).
 
-Every scenario log (``ssmr_mj.scenario_logging.ScenarioLog``) carries the resolved scenario
+Every scenario log (``ssmr_mj.log.scenario.ScenarioLog``) carries the resolved scenario
 as its ``scenario.toml`` attachment and the scenario's ``run_id`` in its ``run`` metadata.
 :func:`verify_run` parses that scenario, checks that it reads back to the logged id, and runs
-it again through ``ssmr_mj.scenario_run.run_scenario``: the same plant, terrain, events and
+it again through ``ssmr_mj.run.scenario_run.run_scenario``: the same plant, terrain, events and
 faults, built by the same code, with one change: the controller is :class:`ReplayedCommands`,
 which returns each period's logged ``/command`` instead of computing one. Events and
 drivetrain faults therefore act on the re-run as they did on the logged run; sensor faults
@@ -36,12 +36,16 @@ from typing import Any
 
 import numpy as np
 
-from ssmr_mj.controller import ControlContext, Controller
 from ssmr_mj.errors import ConfigError, PhysicsError
-from ssmr_mj.observation import Observation
+from ssmr_mj.faults import SensorFaultController
+from ssmr_mj.log.run import MJB_ATTACHMENT, REPLAY_FIELDS, base_plant, plant_kind
+from ssmr_mj.log.scenario import SCENARIO_ATTACHMENT
+from ssmr_mj.plants.observation import Observation
 from ssmr_mj.replay.data import RunData, load_run
 from ssmr_mj.replay.fastread import read_topics
-from ssmr_mj.run_logging import MJB_ATTACHMENT, REPLAY_FIELDS
+from ssmr_mj.run.scenario_run import STATUS_COMPLETED, STATUS_DIVERGED, run_scenario
+from ssmr_mj.scenario.core import parse_scenario
+from ssmr_mj.task.controller import ControlContext, Controller
 
 PLANT_FIELDS = (
     "t_s",
@@ -287,8 +291,6 @@ class _Comparison:
     """
 
     def __init__(self, logged: _Logged, built: Any, notes: list[str]) -> None:
-        from ssmr_mj.events import SensorFaultController
-        from ssmr_mj.run_logging import base_plant, plant_kind
 
         self.logged = logged
         self.built = built
@@ -387,9 +389,6 @@ def logged_scenario(run: RunData) -> Any:
             ``run_logging.log_run``), a scenario that does not parse, or one whose run id is
             not the logged one.
     """
-    from ssmr_mj.scenario import parse_scenario
-    from ssmr_mj.scenario_logging import SCENARIO_ATTACHMENT
-
     text = run.log.attachments().get(SCENARIO_ATTACHMENT)
     if text is None:
         raise ConfigError(
@@ -423,8 +422,6 @@ def verify_run(path: str | os.PathLike[str] | RunData) -> VerifyResult:
             with ``ssmr --import-controller``).
     """
     import mujoco
-
-    from ssmr_mj.scenario_run import STATUS_COMPLETED, STATUS_DIVERGED, run_scenario
 
     run = path if isinstance(path, RunData) else load_run(path)
     scenario = logged_scenario(run)

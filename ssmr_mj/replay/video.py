@@ -27,6 +27,15 @@ from typing import Any
 import numpy as np
 
 from ssmr_mj.errors import ConfigError
+from ssmr_mj.plants.base import InitialState
+from ssmr_mj.plants.mujoco import Simulation
+from ssmr_mj.replay.data import load_run
+from ssmr_mj.replay.fastread import read_topics
+from ssmr_mj.replay.verify import load_model
+from ssmr_mj.robot import names
+from ssmr_mj.robot.params import WHEELS
+from ssmr_mj.robot.scene import build_spec, compile_spec
+from ssmr_mj.terrain import TerrainParams, ground_height
 
 VIDEO_SUFFIXES = (".gif", ".mp4")
 """The formats ``--video`` writes."""
@@ -145,8 +154,6 @@ class _Poser:
     """Sets ``qpos`` from one logged sample (``/tf`` message and ``/wheels`` motor angles)."""
 
     def __init__(self, model: Any, run: Any, planar: bool) -> None:
-        from ssmr_mj import names
-        from ssmr_mj.params import WHEELS
 
         m = model
         self.model = m
@@ -159,9 +166,6 @@ class _Poser:
         self.gearbox_ratio = run.robot.gearbox_ratio
         self.rest = None
         if planar:
-            from ssmr_mj.plant import InitialState
-            from ssmr_mj.sim import Simulation
-
             sim = Simulation(robot=run.robot)
             sim.reset(InitialState())
             self.rest = sim.data.qpos.copy()
@@ -179,8 +183,6 @@ class _Poser:
             q[r : r + 3] = (tr["x"], tr["y"], tr["z"])
         q[r + 3 : r + 7] = (rot["w"], rot["x"], rot["y"], rot["z"])
         by_child = {f["child_frame_id"]: f["rotation"] for f in frames[1:]}
-        from ssmr_mj import names
-        from ssmr_mj.params import WHEELS
 
         for i, w in enumerate(WHEELS):
             for adr, frame in ((self.hinge[i], names.arm(w)), (self.wheel[i], names.wheel(w))):
@@ -199,8 +201,6 @@ def _path_points(run: Any, max_points: int = 600) -> np.ndarray:
     z = np.zeros(len(pts))
     terrain = run.settings.get("terrain")
     if terrain:
-        from ssmr_mj.terrain import TerrainParams, ground_height
-
         params = TerrainParams.from_dict(terrain)
         z = np.asarray(ground_height(params, pts[:, 0], pts[:, 1]), dtype=float)
     return np.column_stack((pts, z + 0.02))
@@ -251,22 +251,15 @@ def _add_hidden_geoms(scene: Any, model: Any, data: Any, ids: list[int]) -> None
 def _frames(log_path: str, fps: float, width: int, height: int, speed: float):  # noqa: ANN202
     import mujoco
 
-    from ssmr_mj.replay.data import load_run
-    from ssmr_mj.replay.fastread import read_topics
-
     run = load_run(log_path)
     topics = read_topics(log_path, ["/tf", "/wheels"]).topics
     if "/tf" not in topics or not topics["/tf"].messages:
         raise ConfigError(f"{log_path}: no /tf messages to pose the robot from")
     planar = run.settings.get("plant") != "mujoco"
     if planar:
-        from ssmr_mj.scene import build_spec, compile_spec
-
         spec, _ = build_spec(run.robot)
         model = compile_spec(spec)
     else:
-        from ssmr_mj.replay.verify import load_model
-
         model = load_model(run)
     model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
     model.vis.global_.offheight = max(model.vis.global_.offheight, height)

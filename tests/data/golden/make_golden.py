@@ -1,7 +1,7 @@
 """Writes ``golden.mcap`` and ``golden.json`` (the records it must decode to).
 
 Run from the repository root after a deliberate change of the log format:
-``python tests/data/golden/make_golden.py``. ``tests/test_mcaplog_golden.py`` decodes the
+``python tests/data/golden/make_golden.py``. ``tests/log/test_mcaplog_golden.py`` decodes the
 stored ``golden.mcap`` with plain ``mcap`` (not our reader) and compares with ``golden.json``,
 and checks that writing the same run again gives the same records.
 """
@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 from mcap.reader import make_reader
 
-from ssmr_mj.mcaplog import RunLogger, Transform, run_metadata, to_ns, yaw_quat_wxyz
-from ssmr_mj.mcaplog.writer import ENVIRONMENT_KEYS
-from ssmr_mj.observation import Observation
+from ssmr_mj.log.mcap import RunLogger, Transform, run_metadata, to_ns, yaw_quat_wxyz
+from ssmr_mj.log.mcap.writer import ENVIRONMENT_KEYS
+from ssmr_mj.plants.observation import Observation
 
 HERE = Path(__file__).resolve().parent
 VOLATILE = frozenset(ENVIRONMENT_KEYS) | {"wall_end_utc"}

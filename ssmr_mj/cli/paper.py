@@ -1,0 +1,441 @@
+"""``ssmr paper``: the paper's Tables 2 and 3 and Figures 7-10, a report over the paper batch.
+
+Runs (or resumes) the paper batch (``scenarios/paper.toml``: the S (42) and figure-eight (43)
+paths x the three controllers x both plants) through the batch engine into ``--out``, one
+``.mcap`` log per run, then prints our e_x, e_y (m) and e_r (m/s) next to the paper's printed
+values, read from the run records, and draws plots in the style of Figures 7-10 (paths; errors
+over time, their RMS and max, a motor torque) from the run logs into ``<out>/figures/``.
+
+With no options it runs the paper batch itself, into the folder ``make demo`` uses
+(``out/batch-paper``): after ``make demo`` nothing is computed again, and the numbers are
+those of ``ssmr batch paper``. ``--plant`` keeps one plant of the batch's plant sweep,
+``--preset`` sets the chassis ARC preset of the two controllers that have one,
+``--lookahead`` sets ``lookahead_m`` of every run, and ``--quick`` shortens the runs (S 5 s,
+figure-eight 20 s). Each of these makes another batch, ``paper-<options>`` (its runs have
+other ids), whose default folder is ``out/batch-paper-<options>``.
+
+Exit codes: 0 every run completed; 1 a run failed or diverged (n/a in the table, the reason
+below it); 2 bad input, or ``--out`` holds another batch or is in use; 130 interrupted (the
+same command continues).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import copy
+import math
+import os
+import sys
+import tempfile
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ssmr_mj.batch import BatchSpec, RunTask, expand_batch, load_batch, run_batch
+from ssmr_mj.batch.executors import default_workers, max_workers
+from ssmr_mj.batch.signals import INTERRUPTED_EXIT_CODE, BatchInterrupted, termination_signals
+from ssmr_mj.controllers.chassis_arc import ChassisArcGains
+from ssmr_mj.controllers.presets import default_preset, preset_names
+from ssmr_mj.errors import ConfigError, SsmrError
+from ssmr_mj.replay.data import load_run
+from ssmr_mj.run.registry import BUILTINS, gain_presets
+from ssmr_mj.run.scenario_run import STATUS_COMPLETED, log_path, read_record
+from ssmr_mj.scenario.core import read_toml, scenario_from_dict
+from ssmr_mj.scenario.tomlio import dumps
+from ssmr_mj.task.metrics import PAPER_METRIC_KEYS
+
+CONTROLLERS = (
+    ("kinematic_pid", "kinematics"),
+    ("dynamic_arc", "dynamics"),
+    ("coordinated_arc", "proposed"),
+)
+"""(registry name, the paper's row label)."""
+
+PATHS = (
+    ("s", "Table 2 / Figures 7-8: S type (42)"),
+    ("figure8", "Table 3 / Figures 9-10: figure-eight (43)"),
+)
+"""(trajectory kind, caption)."""
+
+PAPER_VALUES = {
+    ("s", "kinematics"): (3.21e-4, 3.81e-4, 2.46e-4, 2.76e-4, 2.22e-4, 2.77e-4),
+    ("s", "dynamics"): (2.53e-4, 2.71e-4, 1.82e-4, 2.12e-4, 1.56e-4, 2.21e-4),
+    ("s", "proposed"): (1.47e-4, 1.52e-4, 1.41e-4, 1.88e-4, 1.21e-4, 1.57e-4),
+    ("figure8", "kinematics"): (3.71e-3, 4.31e-3, 2.96e-3, 3.26e-3, 2.72e-3, 3.27e-3),
+    ("figure8", "dynamics"): (2.93e-3, 3.22e-3, 2.32e-3, 2.62e-3, 2.06e-3, 2.61e-3),
+    ("figure8", "proposed"): (1.87e-3, 1.92e-3, 1.81e-3, 2.28e-3, 1.61e-3, 2.07e-3),
+}
+"""Tables 2 and 3 as printed, in PAPER_METRIC_KEYS order (no units given; e_x, e_y in m)."""
+
+QUICK_DURATION_S = {"s": 5.0, "figure8": 20.0}
+"""Run lengths of ``--quick`` per trajectory kind (a smoke test, not the paper's runs), s."""
+
+PAPER_BATCH = "paper"
+"""The library batch this command reports on (``scenarios/paper.toml``)."""
+
+DEFAULT_PRESET = default_preset(ChassisArcGains)
+"""The chassis ARC's own default preset: asking for it changes no run."""
+
+PRESET_CONTROLLERS = tuple(name for name in BUILTINS if "chassis" in gain_presets(name))
+"""The controllers with a chassis ARC (``--preset`` sets their ``chassis.preset`` gain)."""
+
+FIGURES_DIR = "figures"
+"""Sub-folder of ``--out`` for the Figures 7-10 plots (the batch's own are in ``plots/``)."""
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    """Registers the ``paper`` sub-command."""
+    p = subparsers.add_parser(
+        "paper",
+        help="the paper's Tables 2-3, Figures 7-10 from the paper batch",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "--out",
+        default=None,
+        help="batch folder (default out/batch-paper, or out/batch-paper-<options> with options)",
+    )
+    p.add_argument(
+        "--plant",
+        default="both",
+        choices=("both", "reference", "mujoco"),
+        help="run and report this plant only (restricts the batch's plant sweep)",
+    )
+    p.add_argument("--preset", default=DEFAULT_PRESET, choices=preset_names(ChassisArcGains))
+    p.add_argument(
+        "--lookahead", type=float, default=None, help="L, m (default: the scenarios' own, 0.3)"
+    )
+    p.add_argument("--quick", action="store_true", help="short runs: S 5 s, figure-eight 20 s")
+    p.add_argument("--no-plots", action="store_true", help="skip the Figures 7-10 plots")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help=f"parallel runs, 1..{max_workers()} (default {default_workers()})",
+    )
+    p.add_argument("--backend", default="process", choices=("process", "ray", "inline"))
+    p.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
+    p.add_argument("--force", action="store_true", help="rerun every run (see ssmr batch --force)")
+    p.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="progress bar (default: only on a terminal)",
+    )
+    p.set_defaults(func=run)
+
+
+# --------------------------------------------------------------------------------------------
+# the batch
+# --------------------------------------------------------------------------------------------
+def _quick_scenarios(files: tuple[Path, ...], scratch: Path) -> tuple[Path, ...]:
+    """Writes each scenario with its ``--quick`` duration into ``scratch``; returns the copies.
+
+    ``[batch.set]`` gives every run one value, and the two paths need two lengths: the
+    copies keep their file names (the table's scenario labels), and only their content goes
+    into the run ids.
+    """
+    copies = []
+    for file in files:
+        raw = read_toml(file)
+        kind = scenario_from_dict(raw, source=str(file), name=file.stem).trajectory.kind
+        if kind not in QUICK_DURATION_S:
+            raise ConfigError(f"--quick: {file} has trajectory {kind!r}, with no quick length")
+        raw["duration_s"] = QUICK_DURATION_S[kind]
+        copies.append(scratch / file.name)
+        copies[-1].write_text(dumps(raw), encoding="utf-8")
+    return tuple(copies)
+
+
+def paper_batch(
+    *,
+    plant: str = "both",
+    preset: str = DEFAULT_PRESET,
+    lookahead_m: float | None = None,
+    quick: bool = False,
+    scratch: Path | None = None,
+) -> BatchSpec:
+    """Returns the paper batch, with the command's options applied.
+
+    A batch whose runs differ from the paper batch's is renamed ``paper-<options>``, so it
+    never shares a folder (manifest, tables) with the paper batch; options that change no run
+    (``--lookahead 0.3``) keep the name.
+
+    Args:
+        plant: both, or the one plant the sweep keeps.
+        preset: chassis ARC preset of ``PRESET_CONTROLLERS``.
+        lookahead_m: L of every run, m; None: the scenarios' own.
+        quick: ``QUICK_DURATION_S`` instead of the full paths.
+        scratch: folder for the ``--quick`` scenario copies (must outlive the batch's run).
+
+    Raises:
+        ConfigError: a bad option (one line).
+    """
+    base = load_batch(PAPER_BATCH)
+    changes: dict[str, Any] = {}
+    parts: list[str] = []
+    if plant != "both":
+        changes["sweep"] = {**base.sweep, "plant": (plant,)}
+        parts.append(plant)
+    if preset != DEFAULT_PRESET:
+        gains = copy.deepcopy(base.gains)
+        for name in PRESET_CONTROLLERS:
+            table = gains.setdefault(name, {})
+            table["chassis"] = {**table.get("chassis", {}), "preset": preset}
+        changes["gains"] = gains
+        parts.append(f"preset-{preset}")
+    if lookahead_m is not None:
+        changes["sets"] = {**base.sets, "lookahead_m": lookahead_m}
+        parts.append(f"L{lookahead_m!r}")
+    if quick:
+        if scratch is None:
+            raise ValueError("paper_batch: quick needs a scratch folder")
+        changes["scenarios"] = _quick_scenarios(base.scenarios, scratch)
+        parts.append("quick")
+    batch = replace(base, **changes)
+    if parts and _run_ids(batch) != _run_ids(base):
+        options = "-".join(parts)
+        batch = replace(
+            batch, name=f"{base.name}-{options}", description=f"{base.description} ({options})"
+        )
+    return batch
+
+
+def _run_ids(batch: BatchSpec) -> list[str]:
+    return [task.run_id for task in expand_batch(batch)]
+
+
+def default_out(batch: BatchSpec) -> Path:
+    """Returns the default ``--out``: ``out/batch-<batch name>`` (``make demo``'s for paper)."""
+    return Path("out") / f"batch-{batch.name}"
+
+
+# --------------------------------------------------------------------------------------------
+# the tables
+# --------------------------------------------------------------------------------------------
+def _fmt(value: float | None) -> str:
+    return "   n/a  " if value is None or not math.isfinite(value) else f"{value:8.2e}"
+
+
+def format_table(path: str, caption: str, rows: dict[str, dict[str, float] | None]) -> str:
+    """Returns one table: per controller, ours | paper for each of the six columns."""
+    head = f"{'controller':<11}" + "".join(f" {k:>17}" for k in PAPER_METRIC_KEYS)
+    sub = f"{'':<11}" + " ".join(f"{'ours':>8} {'paper':>8}" for _ in PAPER_METRIC_KEYS)
+    lines = [caption, head, sub]
+    for label, metrics in rows.items():
+        paper = PAPER_VALUES[(path, label)]
+        cells = []
+        for key, ref in zip(PAPER_METRIC_KEYS, paper, strict=True):
+            ours = None if metrics is None else metrics.get(key)
+            cells.append(f"{_fmt(ours)} {ref:8.2e}")
+        lines.append(f"{label:<11} " + " ".join(cells))
+    return "\n".join(lines)
+
+
+def paper_cells(tasks: list[RunTask]) -> dict[tuple[str, str], dict[str, RunTask]]:
+    """Returns the batch's runs by (plant, trajectory kind), then by the paper's row label.
+
+    Plants in the batch's order, paths in ``PATHS`` order, rows in ``CONTROLLERS`` order;
+    runs that are none of these cells are left out.
+    """
+    by_key = {
+        (t.scenario.plant, t.scenario.trajectory.kind, t.scenario.controller.name): t for t in tasks
+    }
+    plants = dict.fromkeys(t.scenario.plant for t in tasks)
+    cells: dict[tuple[str, str], dict[str, RunTask]] = {}
+    for plant in plants:
+        for path, _ in PATHS:
+            row = {
+                label: by_key[(plant, path, name)]
+                for name, label in CONTROLLERS
+                if (plant, path, name) in by_key
+            }
+            if row:
+                cells[(plant, path)] = row
+    return cells
+
+
+def _completed(record: dict[str, Any] | None) -> bool:
+    return record is not None and record.get("status") == STATUS_COMPLETED
+
+
+# --------------------------------------------------------------------------------------------
+# the figures
+# --------------------------------------------------------------------------------------------
+def _plots(
+    out: Path, plant: str, path: str, runs: dict[str, Any], metrics: dict[str, dict]
+) -> list[Path]:
+    """Draws Figures 7/9 (paths) and 8/10 (errors) of one plant and path from the run logs.
+
+    Args:
+        out: folder of the figures (created).
+        plant: plant name (in the titles and file names).
+        path: trajectory kind.
+        runs: row label -> ``ssmr_mj.replay.data.RunData`` of the run's log.
+        metrics: row label -> the run record's metrics (the bars).
+    """
+    os.environ.setdefault("MPLBACKEND", "Agg")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    fig_no = {"s": (7, 8), "figure8": (9, 10)}[path]
+    files = []
+    fig, ax = plt.subplots(figsize=(6, 5))
+    ref = next(iter(runs.values())).reference_pos_m
+    ax.plot(ref[:, 0], ref[:, 1], "k--", lw=1.5, label="desired")
+    for label, data in runs.items():
+        oz = data.tracked_point_m
+        ax.plot(oz[:, 0], oz[:, 1], lw=1, label=label)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.legend()
+    ax.set_title(f"Figure {fig_no[0]} style: {path} path, {plant} plant")
+    files.append(out / f"{plant}_fig{fig_no[0]}_{path}_paths.png")
+    fig.savefig(files[-1], dpi=120, bbox_inches="tight")
+    plt.close(fig)
+
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7))
+    for label, data in runs.items():
+        err = data.tracked_point_m - data.reference_pos_m
+        axes[0, 0].plot(data.t_s, err[:, 0], lw=0.8, label=label)
+        axes[0, 1].plot(data.t_s, err[:, 1], lw=0.8, label=label)
+    axes[0, 0].set_ylabel("e_x (m)")
+    axes[0, 1].set_ylabel("e_y (m)")
+    for a in axes[0]:
+        a.set_xlabel("t (s)")
+        a.legend(fontsize=7)
+    labels = list(runs)
+    x = np.arange(len(PAPER_METRIC_KEYS))
+    width = 0.8 / max(1, len(labels))
+    for j, label in enumerate(labels):
+        vals = [_or_nan(metrics[label].get(k)) for k in PAPER_METRIC_KEYS]
+        axes[1, 0].bar(x + j * width, vals, width, label=label)
+    axes[1, 0].set_xticks(x + 0.4 - width / 2, PAPER_METRIC_KEYS, rotation=30, fontsize=7)
+    axes[1, 0].set_yscale("log")
+    axes[1, 0].set_title("RMS and max (e_x, e_y m; e_r m/s)", fontsize=9)
+    axes[1, 0].legend(fontsize=7)
+    for label, data in runs.items():
+        axes[1, 1].plot(data.t_s, data.motor_torque_nm[:, 0], lw=0.6, label=label)
+    axes[1, 1].set_xlabel("t (s)")
+    axes[1, 1].set_ylabel("front-left motor torque (N m)")
+    axes[1, 1].legend(fontsize=7)
+    fig.suptitle(f"Figure {fig_no[1]} style: {path} tracking errors, {plant} plant")
+    fig.tight_layout()
+    files.append(out / f"{plant}_fig{fig_no[1]}_{path}_errors.png")
+    fig.savefig(files[-1], dpi=120)
+    plt.close(fig)
+    return files
+
+
+def _or_nan(value: float | None) -> float:
+    return math.nan if value is None else float(value)
+
+
+def _load_logs(out: Path, row: dict[str, RunTask], records: dict[str, Any]) -> dict[str, Any]:
+    """Returns row label -> the log's ``RunData`` of each completed run (a bad log: a note)."""
+    runs = {}
+    for label, task in row.items():
+        if not _completed(records[task.run_id]):
+            continue
+        try:
+            runs[label] = load_run(log_path(out, task.run_id))
+        except SsmrError as error:  # e.g. a log left on another Ray node: the table stands
+            print(f"ssmr paper: no curve of {label} in the figures: {error}", file=sys.stderr)
+    return runs
+
+
+# --------------------------------------------------------------------------------------------
+# the command
+# --------------------------------------------------------------------------------------------
+def run(args: argparse.Namespace) -> int:
+    """Runs or resumes the paper batch, prints Tables 2 and 3, draws the figures.
+
+    Returns:
+        0 if every run completed, 1 if any failed or diverged, 130 if interrupted.
+    """
+    with termination_signals():
+        try:
+            return _run(args)
+        except BatchInterrupted as signal:
+            if signal.manifest is None:
+                what = "before the batch started; nothing was written"
+            else:
+                what = f"{signal.manifest} says interrupted; the same command continues"
+            print(f"ssmr paper: interrupted by {signal.name}: {what}", file=sys.stderr)
+            return INTERRUPTED_EXIT_CODE
+
+
+def _run(args: argparse.Namespace) -> int:
+    lookahead = args.lookahead
+    if lookahead is not None and not (math.isfinite(lookahead) and 0 < lookahead <= 2):
+        raise ConfigError(f"--lookahead: must be in (0, 2] m, got {lookahead}")
+    scratch_dir = tempfile.TemporaryDirectory(prefix="ssmr-paper-") if args.quick else None
+    with scratch_dir or contextlib.nullcontext():
+        batch = paper_batch(
+            plant=args.plant,
+            preset=args.preset,
+            lookahead_m=lookahead,
+            quick=args.quick,
+            scratch=Path(scratch_dir.name) if scratch_dir else None,
+        )
+        out = Path(args.out) if args.out else default_out(batch)
+        report = run_batch(
+            batch,
+            out_dir=out,
+            backend=args.backend,
+            workers=args.workers,
+            address=args.address,
+            resume=True,
+            force=args.force,
+            progress=args.progress,
+        )
+    counts = ", ".join(f"{n} {s}" for s, n in sorted(report.counts.items()))
+    print(
+        f"batch {batch.name}: {len(report.tasks)} runs ({counts}); ran {len(report.ran)}, "
+        f"skipped {len(report.skipped)} in {report.wall_s:.1f} s; folder {out}\n"
+    )
+    records = {t.run_id: read_record(out, t.run_id) for t in report.tasks}
+    for (plant, path), row in paper_cells(report.tasks).items():
+        caption = dict(PATHS)[path]
+        rows = {}
+        notes = []
+        for label, task in row.items():
+            record = records[task.run_id]
+            rows[label] = record["metrics"] if _completed(record) else None
+            if not _completed(record):
+                status = "no record" if record is None else record.get("status", "failed")
+                reason = "" if record is None else record.get("reason", "")
+                notes.append(f"  {label}: {status}: {reason} (run {task.run_id})")
+        scenario = next(iter(row.values())).scenario
+        title = (
+            f"{caption}; plant={plant}, preset={args.preset}, L={scenario.lookahead_m:g} m, "
+            f"{scenario.resolved_duration_s():g} s"
+        )
+        print(format_table(path, title, rows))
+        for line in notes:
+            print(line)
+        print("  (e_x, e_y in m; e_r in m/s: the paper prints no units)")
+        if not args.no_plots:
+            runs = _load_logs(out, row, records)
+            if runs:
+                metrics = {label: records[row[label].run_id]["metrics"] for label in runs}
+                for file in _plots(out / FIGURES_DIR, plant, path, runs, metrics):
+                    print(f"  wrote {file}")
+        print()
+    print(f"tables of every metric: {report.files['markdown']}, {report.files['csv']}")
+    bad = sum(1 for record in records.values() if not _completed(record))
+    if bad:
+        print(
+            f"ssmr paper: {bad} of {len(records)} runs failed or diverged (n/a in the tables)",
+            file=sys.stderr,
+        )
+        return 1
+    return 0

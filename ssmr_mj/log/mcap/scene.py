@@ -1,0 +1,173 @@
+"""``foxglove.SceneUpdate`` messages for the terrain (a triangle mesh) and the reference path."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from ssmr_mj.log.mcap.encoding import timestamp
+
+TERRAIN_MAX_POINTS = 16_384
+"""Default vertex budget of the terrain mesh (128 x 128): about 1 MB of JSON, 0.2 MB zstd."""
+
+_IDENTITY_POSE = {
+    "position": {"x": 0.0, "y": 0.0, "z": 0.0},
+    "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+}
+_LOW = np.array([0.30, 0.36, 0.30])  # colour of the lowest terrain, r g b
+_HIGH = np.array([0.85, 0.80, 0.65])  # colour of the highest terrain
+
+
+def _entity(t_ns: int, entity_id: str, frame_id: str, **primitives: list) -> dict[str, Any]:
+    entity: dict[str, Any] = {
+        "timestamp": timestamp(t_ns),
+        "frame_id": frame_id,
+        "id": entity_id,
+        "lifetime": {"sec": 0, "nsec": 0},  # zero: stays until replaced
+        "frame_locked": False,
+        "metadata": [],
+    }
+    for name in ("arrows", "cubes", "spheres", "cylinders", "lines", "triangles", "texts"):
+        entity[name] = primitives.get(name, [])
+    entity["models"] = []
+    return entity
+
+
+def decimation_indices(n: int, stride: int) -> np.ndarray:
+    """Returns every ``stride``-th index of ``range(n)``, always keeping the last one.
+
+    Keeping the last sample keeps the decimated mesh's extent equal to the heightfield's.
+    """
+    return np.unique(np.r_[np.arange(0, n, stride), n - 1])
+
+
+def terrain_stride(nx: int, ny: int, max_points: int) -> int:
+    """Returns the smallest stride that brings an ``nx x ny`` grid within ``max_points``."""
+    stride = max(1, math.ceil(math.sqrt(nx * ny / max_points)))
+    while len(decimation_indices(nx, stride)) * len(decimation_indices(ny, stride)) > max_points:
+        stride += 1
+    return stride
+
+
+def terrain_update(
+    t_ns: int,
+    xs: np.ndarray,
+    ys: np.ndarray,
+    z: np.ndarray,
+    *,
+    max_points: int = TERRAIN_MAX_POINTS,
+    frame_id: str = "world",
+    entity_id: str = "terrain",
+) -> tuple[dict[str, Any], int]:
+    """Builds a SceneUpdate holding a heightfield as one indexed triangle list.
+
+    The grid is subsampled (every k-th row and column, the last ones kept) until it has at most
+    ``max_points`` vertices; vertices are coloured by height.
+
+    Args:
+        t_ns: timestamp, ns of simulation time.
+        xs: (nx,) increasing x coordinates of the grid columns, m.
+        ys: (ny,) increasing y coordinates of the grid rows, m.
+        z: (ny x nx) heights, m: ``z[i, j]`` is at ``(xs[j], ys[i])`` (MuJoCo's hfield row order,
+            numpy's ``meshgrid`` default).
+        max_points: vertex budget.
+        frame_id: frame of the coordinates.
+        entity_id: entity id (a later update with the same id replaces it).
+
+    Returns:
+        (the SceneUpdate message as a dict, the decimation stride used).
+
+    Raises:
+        ValueError: the shapes do not match or the grid is smaller than 2 x 2.
+    """
+    xs = np.asarray(xs, dtype=float)
+    ys = np.asarray(ys, dtype=float)
+    z = np.asarray(z, dtype=float)
+    if xs.ndim != 1 or ys.ndim != 1 or z.shape != (ys.size, xs.size):
+        raise ValueError(
+            f"terrain: z must be (len(ys), len(xs)) = ({ys.size}, {xs.size}), got {z.shape}"
+        )
+    if xs.size < 2 or ys.size < 2:
+        raise ValueError(f"terrain: need at least a 2 x 2 grid, got {ys.size} x {xs.size}")
+    stride = terrain_stride(xs.size, ys.size, max_points)
+    ix = decimation_indices(xs.size, stride)
+    iy = decimation_indices(ys.size, stride)
+    gx, gy = np.meshgrid(xs[ix], ys[iy])
+    gz = z[np.ix_(iy, ix)]
+    nx = ix.size
+    points = [
+        {"x": x, "y": y, "z": h}
+        for x, y, h in zip(
+            gx.ravel().tolist(), gy.ravel().tolist(), gz.ravel().tolist(), strict=True
+        )
+    ]
+    finite = gz[np.isfinite(gz)]
+    low, high = (finite.min(), finite.max()) if finite.size else (0.0, 0.0)
+    level = np.clip((gz.ravel() - low) / (high - low), 0.0, 1.0) if high > low else gz.ravel() * 0
+    level = np.nan_to_num(level)
+    rgb = _LOW + level[:, None] * (_HIGH - _LOW)
+    colors = [{"r": r, "g": g, "b": b, "a": 1.0} for r, g, b in rgb.round(4).tolist()]
+    # Two counter-clockwise triangles per cell: (i, i+1, i+nx) and (i+1, i+nx+1, i+nx).
+    corner = (np.arange(iy.size - 1)[:, None] * nx + np.arange(nx - 1)[None, :]).ravel()
+    quads = np.stack(
+        [corner, corner + 1, corner + nx, corner + 1, corner + nx + 1, corner + nx], axis=1
+    )
+    triangles = {
+        "pose": _IDENTITY_POSE,
+        "points": points,
+        "color": {"r": 0.6, "g": 0.6, "b": 0.5, "a": 1.0},
+        "colors": colors,
+        "indices": quads.ravel().tolist(),
+    }
+    update = {
+        "deletions": [],
+        "entities": [_entity(t_ns, entity_id, frame_id, triangles=[triangles])],
+    }
+    return update, stride
+
+
+def path_update(
+    t_ns: int,
+    points: np.ndarray,
+    *,
+    z_m: float = 0.02,
+    thickness_m: float = 0.03,
+    color: tuple[float, float, float, float] = (0.1, 0.5, 1.0, 1.0),
+    frame_id: str = "world",
+    entity_id: str = "reference_path",
+) -> dict[str, Any]:
+    """Builds a SceneUpdate holding a path as a line strip.
+
+    Args:
+        t_ns: timestamp, ns of simulation time.
+        points: (n x 2) x, y or (n x 3) x, y, z points, m.
+        z_m: height given to (n x 2) points, m (slightly above flat ground so it stays visible).
+        thickness_m: line width, m.
+        color: r, g, b, a in 0..1.
+        frame_id: frame of the points.
+        entity_id: entity id (a later update with the same id replaces it).
+
+    Returns:
+        The SceneUpdate message as a dict.
+
+    Raises:
+        ValueError: ``points`` is not (n x 2) or (n x 3).
+    """
+    points = np.asarray(points, dtype=float)
+    if points.ndim != 2 or points.shape[1] not in (2, 3):
+        raise ValueError(f"path: points must be (n x 2) or (n x 3), got {points.shape}")
+    if points.shape[1] == 2:
+        points = np.column_stack([points, np.full(len(points), z_m)])
+    line = {
+        "type": 0,  # LINE_STRIP
+        "pose": _IDENTITY_POSE,
+        "thickness": float(thickness_m),
+        "scale_invariant": False,
+        "points": [{"x": x, "y": y, "z": z} for x, y, z in points.tolist()],
+        "color": dict(zip("rgba", map(float, color), strict=True)),
+        "colors": [],
+        "indices": [],
+    }
+    return {"deletions": [], "entities": [_entity(t_ns, entity_id, frame_id, lines=[line])]}

@@ -1,0 +1,794 @@
+"""Every closed-loop run to one MCAP file: the bridge between the runner and ``mcaplog``.
+
+:func:`log_run` is ``run_closed_loop`` with a log: it opens a :class:`RunLog` (a
+``RunLogger`` with the run's metadata and attachments), logs the terrain and the reference
+path once, logs every control period through ``run_closed_loop``'s ``on_step`` hook
+(:class:`RunRecorder`), the integration state at 1 Hz and at the end, and the run's metrics
+when it completes. The status record says ``completed``, ``diverged at t=...``,
+``interrupted`` or ``failed``. ``ssmr run`` and the batch code both call it.
+
+Per control period (docs/logging.md has the schemas and units):
+
+| topic | every | precision | what |
+|---|---|---|---|
+| ``/command`` | period | exact (``repr``) | the controller's torques (``--verify`` replays them) |
+| ``/replay`` | period | exact (float64 bytes) | the series the metrics need (``REPLAY_FIELDS``) |
+| ``/tf`` | ``plot_every`` | 9 digits | world -> chassis -> arms -> wheels |
+| ``/pose``, ``/reference_pose`` | ``plot_every`` | 9 digits | robot and reference poses |
+| ``/wheels``, ``/body`` | ``plot_every`` | 9 digits | the observation |
+| ``/controller`` | ``plot_every`` | 9 digits | the controller's internals |
+| ``/tracking`` | ``plot_every`` | 9 digits | tracking errors |
+
+``/replay`` carries its numbers as one base64 string of little-endian float64 (about 1 us a
+period, against ~0.6 us per number for ``repr`` text): it is what lets ``ssmr replay
+--metrics`` give the run's metrics bit for bit and re-score a run 50x faster than it ran;
+``/state`` (exact, 1 Hz and at the end) restarts the simulation for ``--verify``.
+"""
+
+from __future__ import annotations
+
+import base64
+import dataclasses
+import json
+import math
+import sys
+from collections.abc import Mapping
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ssmr_mj.errors import ConfigError
+from ssmr_mj.faults import EventPlant
+from ssmr_mj.log.mcap import RunLogger, run_metadata, yaw_quat_wxyz
+from ssmr_mj.log.mcap import encoding as _enc
+from ssmr_mj.log.mcap import schemas as _schemas
+from ssmr_mj.log.mcap.files import reserve_unique
+from ssmr_mj.plants.base import InitialState, Plant
+from ssmr_mj.plants.observation import Observation
+from ssmr_mj.plants.reference import ReferencePlant
+from ssmr_mj.robot import names
+from ssmr_mj.robot.params import WHEELS, RobotParams
+from ssmr_mj.run.runner import RunResult, StepCallback, run_closed_loop
+from ssmr_mj.task.controller import Controller, Trajectory
+from ssmr_mj.task.record import PERIOD_RECORD, RECORD_WIDTH, fill_row
+from ssmr_mj.task.trajectories import TRAJECTORIES
+from ssmr_mj.terrain import ground_height, height_grid
+
+LOG_FORMAT_VERSION = 1
+"""Version of the run-log layout (topics, attachments); ``run.json`` carries it."""
+
+DEFAULT_PLOT_EVERY = 5
+"""Default period of the plotting channels, in control periods (20 Hz at 10 ms): at every
+period they cost ~45% of the closed loop (``bench/logging_overhead.py``), at every 5th ~3%."""
+
+DEFAULT_LOG_DIR = Path("logs")
+"""Where ``ssmr run`` writes its logs unless told otherwise."""
+
+SETTINGS_ATTACHMENT = "run.json"
+"""Attachment: everything needed to run again (plant, robot, controller, trajectory...)."""
+MJCF_ATTACHMENT = "model.xml"
+"""Attachment: the compiled scene as MJCF (``MjSpec.to_xml``; numbers rounded by MuJoCo)."""
+MJB_ATTACHMENT = "model.mjb"
+"""Attachment: the compiled model, binary (``mj_saveModel``): bit-exact, used by ``--verify``."""
+TERRAIN_ATTACHMENT = "terrain.json"
+"""Attachment: the terrain's parameters (``TerrainParams.to_dict``)."""
+HEIGHTS_ATTACHMENT = "terrain_heights.npz"
+"""Attachment (heightfield terrains): ``xs`` (ncol,), ``ys`` (nrow,), ``z`` (nrow, ncol), m."""
+
+REPLAY_FIELDS: tuple[tuple[str, int, str], ...] = tuple(
+    (f.name, f.width, f"{f.doc}, {f.unit}") for f in PERIOD_RECORD
+)
+"""``/replay`` layout: the per-period record (``task.record``), (name, length, description)."""
+
+REPLAY_WIDTH = RECORD_WIDTH
+"""Numbers per ``/replay`` message."""
+
+TRACKING_NAMES: tuple[tuple[str, str], ...] = (
+    ("e_x_m", "tracked point o_z minus reference o_d, world x, m"),
+    ("e_y_m", "the same, world y, m"),
+    ("along_track_m", "error along the reference velocity, m (positive: ahead)"),
+    ("cross_track_m", "error normal to it, m (positive: left)"),
+    ("heading_rad", "yaw minus the reference direction, rad, wrapped to (-pi, pi]"),
+    ("distance_m", "|o_z - o_d|, m"),
+    ("speed_mps", "forward speed v_x minus the reference speed, m/s"),
+    ("yaw_rate_radps", "yaw rate minus the reference yaw rate, rad/s"),
+)
+"""``/tracking`` fields (the names docs/metrics.md uses)."""
+
+
+REPLAY_SCHEMA: dict[str, Any] = {
+    "title": "ssmr_mj.ReplaySample",
+    "description": (
+        "One control period's series, bit-exact: base64 of little-endian float64 numbers in "
+        "this order: " + ", ".join(f"{n} ({k}): {d}" for n, k, d in REPLAY_FIELDS)
+    ),
+    "type": "object",
+    "properties": {
+        "f64le_base64": {
+            "type": "string",
+            "contentEncoding": "base64",
+            "description": f"{REPLAY_WIDTH} float64 numbers, little-endian",
+        }
+    },
+    "required": ["f64le_base64"],
+    "additionalProperties": False,
+}
+METRICS_SCHEMA: dict[str, Any] = {
+    "title": "ssmr_mj.RunMetrics",
+    "description": "The run's metrics as it computed them (ssmr_mj.task.metrics), once at the end",
+    "type": "object",
+    "additionalProperties": {"type": ["number", "null"]},
+}
+EXTRA_CHANNELS: tuple[tuple[str, dict[str, Any], str], ...] = (
+    ("/replay", REPLAY_SCHEMA, "every control period"),
+    ("/metrics", METRICS_SCHEMA, "once, when the run completes"),
+)
+"""Channels this module adds to the ``mcaplog`` standard ones: (topic, schema, rate)."""
+
+
+# --------------------------------------------------------------------------------------------
+# the logger
+# --------------------------------------------------------------------------------------------
+class RunLog(RunLogger):
+    """A ``RunLogger`` with the run channels registered and a pre-encoded message path.
+
+    ``log_encoded`` hands ready-made JSON bytes to the logger's message path (used for the
+    per-period messages, which this module formats with one ``%`` each). It goes through
+    ``RunLogger._put``, so the flush timer, counts and non-finite bookkeeping stay the
+    library's.
+    """
+
+    def __init__(self, path: str | Path, **kwargs: Any) -> None:
+        super().__init__(path, **kwargs)
+        for topic, schema, _ in EXTRA_CHANNELS:
+            self.register_json_channel(topic, schema)
+        self._ids = dict(self._channel_ids)
+
+    def log_encoded(self, topic: str, t_ns: int, data: bytes, nonfinite: int = 0) -> None:
+        """Logs an already encoded JSON message on a registered topic.
+
+        Args:
+            topic: a registered topic.
+            t_ns: simulation time, ns.
+            data: the message, valid JSON (use ``mcaplog.encoding``/``jsonsafe``).
+            nonfinite: how many non-finite numbers the encoder wrote as ``null``.
+        """
+        self._put(self._ids[topic], topic, t_ns, data, nonfinite)
+
+
+# --------------------------------------------------------------------------------------------
+# encoders of the per-period messages
+# --------------------------------------------------------------------------------------------
+class TransformsEncoder:
+    """``foxglove.FrameTransforms`` for a fixed list of (parent, child) frames, one format.
+
+    Args:
+        frames: (parent, child) frame ids in message order.
+    """
+
+    def __init__(self, frames: list[tuple[str, str]]) -> None:
+        self.frames = list(frames)
+        one = (
+            '{"timestamp":{"sec":%d,"nsec":%d},"parent_frame_id":PARENT,'
+            '"child_frame_id":CHILD,"translation":{"x":%.9g,"y":%.9g,"z":%.9g},'
+            '"rotation":{"x":%.9g,"y":%.9g,"z":%.9g,"w":%.9g}}'
+        )
+        parts = [
+            one.replace("PARENT", _enc.json_string(p).replace("%", "%%")).replace(
+                "CHILD", _enc.json_string(c).replace("%", "%%")
+            )
+            for p, c in self.frames
+        ]
+        self._format = '{"transforms":[' + ",".join(parts) + "]}"
+        self.buffer = np.zeros((len(self.frames), 9))
+        """(n, 9) rows: sec, nsec, x, y, z (m), qx, qy, qz, qw: fill, then :meth:`encode`."""
+
+    def encode(self, t_ns: int) -> tuple[bytes, int]:
+        """Encodes the rows of :attr:`buffer` at ``t_ns``; returns (JSON, non-finite count)."""
+        buf = self.buffer
+        buf[:, 0], buf[:, 1] = divmod(t_ns, 1_000_000_000)
+        values = buf.ravel().tolist()
+        if math.isfinite(sum(values)):
+            return (self._format % tuple(values)).encode(), 0
+        transforms = [
+            (p, c, row[2:5], (row[8], row[5], row[6], row[7]))
+            for (p, c), row in zip(self.frames, buf.tolist(), strict=True)
+        ]
+        return _enc.encode_frame_transforms(t_ns, transforms)
+
+
+class _LazyFlat:
+    """A FlatEncoder whose fields come from the first mapping it sees (controller internals).
+
+    Falls back to ``None`` (the caller uses ``jsonsafe``) whenever the names or sizes change.
+    """
+
+    def __init__(self) -> None:
+        self._keys: tuple[str, ...] | None = None
+        self._encoder: _enc.FlatEncoder | None = None
+
+    def encode(self, values: Mapping[str, Any]) -> tuple[bytes, int] | None:
+        keys = tuple(values)
+        if keys != self._keys:
+            self._keys = keys
+            try:
+                fields = [(k, 0 if np.ndim(v) == 0 else int(np.size(v))) for k, v in values.items()]
+                empty = any(
+                    np.ndim(v) > 0 and n == 0
+                    for (_, n), v in zip(fields, values.values(), strict=True)
+                )
+                self._encoder = None if empty else _enc.FlatEncoder(fields)
+            except (TypeError, ValueError):
+                self._encoder = None
+        if self._encoder is None:
+            return None
+        try:
+            return self._encoder.encode(list(values.values()))
+        except (TypeError, ValueError):
+            return None
+
+
+# --------------------------------------------------------------------------------------------
+# frames of each plant
+# --------------------------------------------------------------------------------------------
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton products of (n, 4) w, x, y, z quaternions, row by row."""
+    aw, ax, ay, az = a.T
+    bw, bx, by, bz = b.T
+    return np.stack(
+        (
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ),
+        axis=1,
+    )
+
+
+class _MujocoFrames:
+    """world -> chassis (free joint), chassis -> <w>_arm (hinge), <w>_arm -> <w>_wheel (hinge).
+
+    The child transforms are the bodies' fixed offsets turned about their hinge by the joint
+    angle in ``qpos``, so they hold at the logged time exactly (``xpos``/``xquat`` would be one
+    physics step old after ``mj_step``).
+    """
+
+    def __init__(self, sim: Any) -> None:
+        m = sim.model
+        self.qpos = sim.data.qpos
+        self.root = int(m.jnt_qposadr[m.joint(names.ROOT_JOINT).id])
+        frames = [("world", names.CHASSIS)]
+        bodies, joints = [], []
+        for w in WHEELS:
+            frames.append((names.CHASSIS, names.arm(w)))
+            bodies.append(names.arm(w))
+            joints.append(names.hinge(w))
+        for w in WHEELS:
+            frames.append((names.arm(w), names.wheel(w)))
+            bodies.append(names.wheel(w))
+            joints.append(names.wheel(w))
+        for body, joint in zip(bodies, joints, strict=True):
+            if m.body(body).parentid[0] != m.body(frames[bodies.index(body) + 1][0]).id:
+                raise ConfigError(f"log frames: body {body} is not a child of its frame parent")
+            if np.any(m.joint(joint).pos != 0):
+                raise ConfigError(f"log frames: joint {joint} is not at its body's origin")
+        self.encoder = TransformsEncoder(frames)
+        self.adr = np.array([int(m.jnt_qposadr[m.joint(j).id]) for j in joints])
+        self.axis = np.array([m.joint(j).axis for j in joints])
+        body_quat = np.array([m.body(b).quat for b in bodies])
+        self.body_quat = None if np.all(body_quat == [1.0, 0.0, 0.0, 0.0]) else body_quat
+        self.encoder.buffer[1:, 2:5] = [m.body(b).pos for b in bodies]
+
+    def root_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Returns the chassis position (3,) m and quaternion (4,) w, x, y, z."""
+        q = self.root
+        return self.qpos[q : q + 3], self.qpos[q + 3 : q + 7]
+
+    def encode(self, t_ns: int, obs: Observation) -> tuple[bytes, int]:
+        """Returns the FrameTransforms message at the current state."""
+        buf = self.encoder.buffer
+        pos, quat = self.root_pose()
+        buf[0, 2:5] = pos
+        buf[0, 5:8] = quat[1:4]
+        buf[0, 8] = quat[0]
+        half = 0.5 * self.qpos[self.adr]
+        s = np.sin(half)
+        if self.body_quat is None:
+            buf[1:, 5:8] = self.axis * s[:, None]
+            buf[1:, 8] = np.cos(half)
+        else:
+            joint = np.column_stack((np.cos(half), self.axis * s[:, None]))
+            local = _quat_mul(self.body_quat, joint)
+            buf[1:, 5:8] = local[:, 1:4]
+            buf[1:, 8] = local[:, 0]
+        return self.encoder.encode(t_ns)
+
+
+class _PlanarFrames:
+    """world -> chassis (at wheel-axle height), chassis -> <w>_wheel, for planar plants."""
+
+    def __init__(self, robot: RobotParams) -> None:
+        frames = [("world", names.CHASSIS)] + [(names.CHASSIS, names.wheel(w)) for w in WHEELS]
+        self.encoder = TransformsEncoder(frames)
+        self.z_m = robot.wheel_radius_m
+        for i in range(4):
+            x, y = robot.wheel_contact_xy(i)
+            self.encoder.buffer[1 + i, 2:5] = (x, y, 0.0)
+        self._pos = np.zeros(3)
+        self._quat = np.zeros(4)
+
+    def root_pose(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
+        """Returns the chassis position (3,) m and quaternion (4,) w, x, y, z."""
+        self._pos[:] = (obs.pose[0], obs.pose[1], self.z_m)
+        self._quat[:] = yaw_quat_wxyz(float(obs.pose[2]))
+        return self._pos, self._quat
+
+    def encode(self, t_ns: int, obs: Observation) -> tuple[bytes, int]:
+        """Returns the FrameTransforms message for ``obs``."""
+        buf = self.encoder.buffer
+        pos, quat = self.root_pose(obs)
+        buf[0, 2:5] = pos
+        buf[0, 5:8] = quat[1:4]
+        buf[0, 8] = quat[0]
+        half = 0.5 * np.asarray(obs.wheel_angle_rad)
+        buf[1:, 6] = np.sin(half)  # about the body y axis
+        buf[1:, 8] = np.cos(half)
+        return self.encoder.encode(t_ns)
+
+
+def base_plant(plant: Any) -> Any:
+    """Returns the plant under any ``ssmr_mj.faults.EventPlant`` wrappers (their ``.plant``).
+
+    The model, state, terrain and settings a log records are the wrapped plant's; stepping
+    and the time still go through the wrapper.
+    """
+    while isinstance(plant, EventPlant):
+        plant = plant.plant
+    return plant
+
+
+def plant_kind(plant: Any) -> str:
+    """Returns ``mujoco`` for ``plants.mujoco.Simulation``, ``reference`` for the reference plant.
+
+    An ``EventPlant`` is the kind of the plant it wraps.
+    """
+    plant = base_plant(plant)
+    if isinstance(plant, ReferencePlant):
+        return "reference"
+    if hasattr(plant, "model") and hasattr(plant, "data") and hasattr(plant, "get_state"):
+        return "mujoco"
+    return type(plant).__name__
+
+
+# --------------------------------------------------------------------------------------------
+# settings, metadata and attachments
+# --------------------------------------------------------------------------------------------
+def _plain(value: Any) -> Any:
+    """Turns dataclasses, tuples and numpy values into JSON-ready Python values."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def trajectory_name(trajectory: Any) -> str:
+    """Returns the registered name of ``trajectory``'s class (or the class name)."""
+    for name, cls in TRAJECTORIES.items():
+        if type(trajectory) is cls:
+            return name
+    return type(trajectory).__name__
+
+
+def run_settings(
+    plant: Plant,
+    controller: Controller,
+    trajectory: Trajectory,
+    *,
+    duration_s: float,
+    lookahead_m: float,
+    start: str | InitialState,
+    seed: int,
+    controller_robot: RobotParams | None,
+    plot_every: int,
+    state_every: int,
+    extra: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Returns the ``run.json`` attachment: what a re-run or a re-scoring needs.
+
+    Keys: ``format``, ``plant`` (kind), ``plant_options`` (physics or the reference plant's
+    settings), ``control_period_s``, ``robot`` (the plant's true parameters),
+    ``controller_robot`` (the nominal ones, None: the same), ``controller``, ``gains``,
+    ``trajectory`` (name and parameters), ``terrain``, ``duration_s``, ``lookahead_m``,
+    ``start``, ``seed``, ``log`` (rates), plus ``extra``.
+    """
+    kind = plant_kind(plant)
+    inner: Any = base_plant(plant)
+    options: dict[str, Any] = {}
+    terrain = None
+    if kind == "mujoco":
+        options = {"physics": _plain(inner.physics), "n_substeps": inner.n_substeps}
+        terrain = inner.terrain.to_dict()
+    elif kind == "reference":
+        names = (
+            "physics_timestep_s",
+            "integrator",
+            "slip_speed_constant_spm",
+            "shaft_speed_scale_radps",
+            "disturbance",
+            "wheel_bias_nm",
+            "load_transfer",
+            "cg_height_m",
+            "tyre_friction",
+        )
+        options = {n: _plain(getattr(inner, n)) for n in names}
+    return {
+        "format": LOG_FORMAT_VERSION,
+        "plant": kind,
+        "plant_options": options,
+        "control_period_s": plant.control_period_s,
+        "robot": _plain(plant.robot),
+        "controller_robot": None if controller_robot is None else _plain(controller_robot),
+        "controller": controller.name,
+        "gains": _plain(controller.gains) or {},
+        "trajectory": {"name": trajectory_name(trajectory), "params": _plain(trajectory)},
+        "terrain": terrain,
+        "duration_s": duration_s,
+        "lookahead_m": lookahead_m,
+        "start": start if isinstance(start, str) else _plain(start),
+        "seed": seed,
+        "log": {"plot_every": plot_every, "state_every": state_every},
+        **_plain(dict(extra or {})),
+    }
+
+
+def _model_attachments(sim: Any) -> dict[str, bytes | str]:
+    import mujoco
+
+    out: dict[str, bytes | str] = {}
+    out[MJCF_ATTACHMENT] = sim.spec.to_xml()
+    buffer = np.zeros(mujoco.mj_sizeModel(sim.model), dtype=np.uint8)
+    mujoco.mj_saveModel(sim.model, None, buffer)
+    out[MJB_ATTACHMENT] = buffer.tobytes()
+    out[TERRAIN_ATTACHMENT] = json.dumps(sim.terrain.to_dict(), indent=1)
+    if sim.terrain.kind != "flat":
+        import io
+
+        xs, ys, z = height_grid(sim.terrain)
+        blob = io.BytesIO()
+        np.savez_compressed(blob, xs=xs, ys=ys, z=z)
+        out[HEIGHTS_ATTACHMENT] = blob.getvalue()
+    return out
+
+
+def default_log_path(
+    controller: str, trajectory: str, out_dir: str | Path = DEFAULT_LOG_DIR
+) -> Path:
+    """Reserves and returns ``out_dir/<YYYYmmdd-HHMMSS>_<controller>_<trajectory>.mcap``.
+
+    The name is taken by creating the (empty) file with ``O_CREAT | O_EXCL``; if it exists,
+    ``-1``, ``-2``, ... are tried, so runs started in the same second each get their own file
+    and no existing file is touched. The run's ``RunLog`` then writes into the reservation.
+
+    Raises:
+        LogFileError: ``out_dir`` cannot be created or written.
+    """
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    safe = "".join(ch if ch.isalnum() or ch in "-_" else "-" for ch in f"{controller}_{trajectory}")
+    return reserve_unique(out_dir, f"{stamp}_{safe}")
+
+
+# --------------------------------------------------------------------------------------------
+# the per-period recorder
+# --------------------------------------------------------------------------------------------
+_TWO_PI = 2.0 * math.pi
+
+
+class RunRecorder:
+    """Logs one run's control periods to a :class:`RunLog` (``on_step`` of the runner).
+
+    Args:
+        log: the open log.
+        plant: the plant being run (frames and ``/state`` come from it).
+        trajectory: the reference (sampled again at each period's time).
+        lookahead_m: L, m (for the tracking errors).
+        duration_s: the run's length, s (for the reference path).
+        plot_every: log the plotting channels every this many periods (1: all).
+        state_every: log ``/state`` every this many periods (and at the end).
+    """
+
+    def __init__(
+        self,
+        log: RunLog,
+        plant: Plant,
+        trajectory: Trajectory,
+        *,
+        lookahead_m: float,
+        duration_s: float,
+        plot_every: int = DEFAULT_PLOT_EVERY,
+        state_every: int = 100,
+    ) -> None:
+        if plot_every < 1 or state_every < 1:
+            raise ConfigError(f"log rates: plot_every ({plot_every}) and state_every must be >= 1")
+        self.log = log
+        self.plant = plant
+        self.trajectory = trajectory
+        self.lookahead_m = float(lookahead_m)
+        self.plot_every = int(plot_every)
+        self.state_every = int(state_every)
+        self.steps = 0
+        self.kind = plant_kind(plant)
+        inner = base_plant(plant)
+        self._get_state = getattr(inner, "get_state", None) if self.kind == "mujoco" else None
+        self._frames: _MujocoFrames | _PlanarFrames = (
+            _MujocoFrames(inner) if self.kind == "mujoco" else _PlanarFrames(plant.robot)
+        )
+        self._command = _enc.FlatEncoder(
+            [(n, k) for n, k, _ in _schemas.COMMAND_FIELDS], exact=True
+        )
+        self._tracking = _enc.FlatEncoder([(n, 0) for n, _ in TRACKING_NAMES])
+        self._replay = np.empty(REPLAY_WIDTH, dtype="<f8")
+        self._internals = _LazyFlat()
+        self._log_static(duration_s)
+
+    def _log_static(self, duration_s: float) -> None:
+        """Logs the terrain and the reference path (once, at t = 0)."""
+        period = self.plant.control_period_s
+        n = max(2, min(2000, round(duration_s / period) + 1))
+        times = np.linspace(0.0, duration_s, n)
+        path = np.array([self.trajectory.sample(float(t))[0] for t in times])
+        z = np.full(len(path), 0.02)
+        terrain = getattr(base_plant(self.plant), "terrain", None)
+        if terrain is not None:
+            z = np.asarray(ground_height(terrain, path[:, 0], path[:, 1]), dtype=float) + 0.02
+            if terrain.kind == "flat":
+                (x0, x1), (y0, y1) = terrain.x_range_m, terrain.y_range_m
+                xs, ys, heights = np.array([x0, x1]), np.array([y0, y1]), np.zeros((2, 2))
+            else:
+                xs, ys, heights = height_grid(terrain)
+            self.log.log_terrain(0, xs, ys, heights)
+        self.log.log_path(0, np.column_stack((path, z)))
+
+    def on_step(self, t: float, obs: Observation, command: np.ndarray, internals: dict) -> None:
+        """Logs one control period (``run_closed_loop``'s ``on_step``; see the module table)."""
+        log = self.log
+        k = self.steps
+        self.steps = k + 1
+        t_ns = round(t * 1e9)
+        put = log.log_encoded
+        if self._get_state is not None and k % self.state_every == 0:
+            log.log_state(t_ns, self._get_state())
+        p, v, a = self.trajectory.sample(t)
+        put("/command", t_ns, *self._command.encode((command,)))
+        r = self._replay
+        fill_row(r, obs, command, (p, v, a))  # the runner's own row: bit for bit
+        put("/replay", t_ns, b'{"f64le_base64":"' + base64.b64encode(r.tobytes()) + b'"}')
+        if k % self.plot_every:
+            return
+        put("/tf", t_ns, *self._frames.encode(t_ns, obs))
+        log.log_observation(t_ns, obs)
+        if self.kind == "mujoco":
+            pos, quat = self._frames.root_pose()  # type: ignore[call-arg]
+        else:
+            pos, quat = self._frames.root_pose(obs)  # type: ignore[call-arg]
+        log.log_pose(t_ns, pos, quat)
+        vx, vy = float(v[0]), float(v[1])
+        ref_yaw = math.atan2(vy, vx)
+        log.log_pose(
+            t_ns, (float(p[0]), float(p[1]), float(pos[2])), yaw_quat_wxyz(ref_yaw), reference=True
+        )
+        encoded = self._internals.encode(internals)
+        if encoded is None:
+            log.log_controller(t_ns, internals)
+        else:
+            put("/controller", t_ns, *encoded)
+        put("/tracking", t_ns, *self._tracking.encode(self._errors(obs, p, v, a, ref_yaw)))
+
+    def _errors(
+        self, obs: Observation, p: np.ndarray, v: np.ndarray, a: np.ndarray, ref_yaw: float
+    ) -> tuple[float, ...]:
+        """Returns the ``TRACKING_NAMES`` values (the definitions of ssmr_mj.task.metrics)."""
+        x, y, phi = obs.pose.tolist()
+        v_x, _, omega = obs.body_velocity.tolist()
+        e_x = x + self.lookahead_m * math.cos(phi) - float(p[0])
+        e_y = y + self.lookahead_m * math.sin(phi) - float(p[1])
+        vx, vy = float(v[0]), float(v[1])
+        speed = math.hypot(vx, vy)
+        if speed > 1e-9:
+            tx, ty = vx / speed, vy / speed
+            omega_ref = (vx * float(a[1]) - vy * float(a[0])) / (speed * speed)
+        else:
+            tx, ty, omega_ref = 1.0, 0.0, 0.0
+        heading = (phi - ref_yaw + math.pi) % _TWO_PI - math.pi
+        return (
+            e_x,
+            e_y,
+            e_x * tx + e_y * ty,
+            -e_x * ty + e_y * tx,
+            heading,
+            math.hypot(e_x, e_y),
+            v_x - speed,
+            omega - omega_ref,
+        )
+
+    def finish(self, metrics: Mapping[str, float] | None = None) -> None:
+        """Logs the final ``/state`` (and the run's metrics, if it completed)."""
+        t_ns = round(self.plant.time_s * 1e9)
+        if self._get_state is not None:
+            self.log.log_state(t_ns, self._get_state())
+        if metrics is not None:
+            self.log.log_json("/metrics", t_ns, dict(metrics))
+
+
+# --------------------------------------------------------------------------------------------
+# one logged run
+# --------------------------------------------------------------------------------------------
+def open_run_log(
+    path: str | Path,
+    plant: Plant,
+    controller: Controller,
+    *,
+    settings: Mapping[str, Any],
+    metadata: Mapping[str, Any] | None = None,
+    attachments: Mapping[str, bytes | str] | None = None,
+) -> RunLog:
+    """Opens the log of a run: metadata, attachments and channels (the batch code's entry).
+
+    Args:
+        path: the ``.mcap`` file (its folder is created).
+        plant: the plant (its model goes into the attachments).
+        controller: the controller (name and gains into the metadata).
+        settings: the ``run.json`` attachment (see :func:`run_settings`).
+        metadata: more ``run`` metadata keys (strings, or anything JSON).
+        attachments: more attachments (``scenario.toml``...).
+
+    Returns:
+        The open :class:`RunLog` (a context manager).
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    gains = settings.get("gains") or {}
+    extra = {
+        "trajectory": settings["trajectory"]["name"],
+        "terrain": (settings.get("terrain") or {}).get("kind", "flat")
+        if settings.get("terrain")
+        else "none",
+        "duration_s": repr(float(settings["duration_s"])),
+        "control_period_s": repr(float(settings["control_period_s"])),
+        "lookahead_m": repr(float(settings["lookahead_m"])),
+        "log_format": str(LOG_FORMAT_VERSION),
+        "command_line": " ".join(sys.argv),
+        **dict(metadata or {}),
+    }
+    meta = run_metadata(
+        seed=int(settings["seed"]),
+        controller=str(settings["controller"]),
+        gains=gains,
+        plant=str(settings["plant"]),
+        **extra,
+    )
+    files: dict[str, bytes | str] = {SETTINGS_ATTACHMENT: json.dumps(settings, indent=1)}
+    if plant_kind(plant) == "mujoco":
+        files.update(_model_attachments(base_plant(plant)))
+    files.update(attachments or {})
+    # replace: a batch rerun writes its run id's log again (default_log_path names are new).
+    return RunLog(path, metadata=meta, attachments=files, replace=True)
+
+
+def log_run(
+    path: str | Path,
+    plant: Plant,
+    controller: Controller,
+    trajectory: Trajectory,
+    *,
+    duration_s: float,
+    lookahead_m: float = 0.3,
+    start: str | InitialState = "trajectory",
+    seed: int = 0,
+    controller_robot: RobotParams | None = None,
+    on_step: StepCallback | None = None,
+    record_internals: bool = True,
+    plot_every: int = DEFAULT_PLOT_EVERY,
+    state_period_s: float = 1.0,
+    settings_extra: Mapping[str, Any] | None = None,
+    metadata: Mapping[str, Any] | None = None,
+    attachments: Mapping[str, bytes | str] | None = None,
+) -> RunResult:
+    """``run_closed_loop`` writing one ``.mcap`` log at ``path``.
+
+    The arguments up to ``record_internals`` are ``run_closed_loop``'s (``on_step`` is called
+    after the logger's). The log closes with status ``completed``, ``diverged at t=...``
+    (the ``PhysicsError`` propagates), ``interrupted`` (KeyboardInterrupt propagates) or
+    ``failed: ...``.
+
+    Args:
+        path: the ``.mcap`` file to write (folders created).
+        plant: the plant.
+        controller: the controller.
+        trajectory: the reference.
+        duration_s: run length, s.
+        lookahead_m: L, m.
+        start: as for ``run_closed_loop``.
+        seed: as for ``run_closed_loop``.
+        controller_robot: as for ``run_closed_loop``.
+        on_step: a further per-period callback.
+        record_internals: as for ``run_closed_loop``.
+        plot_every: log the plotting channels every this many periods.
+        state_period_s: period of ``/state``, s (rounded to whole control periods).
+        settings_extra: more keys for ``run.json`` (a scenario, the command line...).
+        metadata: more ``run`` metadata keys.
+        attachments: more attachments (``scenario.toml``...).
+
+    Returns:
+        The ``RunResult``.
+    """
+    state_every = max(1, round(state_period_s / plant.control_period_s))
+    settings = run_settings(
+        plant,
+        controller,
+        trajectory,
+        duration_s=duration_s,
+        lookahead_m=lookahead_m,
+        start=start,
+        seed=seed,
+        controller_robot=controller_robot,
+        plot_every=plot_every,
+        state_every=state_every,
+        extra=settings_extra,
+    )
+    with open_run_log(
+        path, plant, controller, settings=settings, metadata=metadata, attachments=attachments
+    ) as log:
+        recorder: RunRecorder | None = None
+
+        def step(t: float, obs: Observation, command: np.ndarray, internals: dict) -> None:
+            nonlocal recorder
+            if recorder is None:
+                # Built on the first period, after the runner's reset: the frames and the
+                # first /state must see the reset state.
+                recorder = RunRecorder(
+                    log,
+                    plant,
+                    trajectory,
+                    lookahead_m=lookahead_m,
+                    duration_s=duration_s,
+                    plot_every=plot_every,
+                    state_every=state_every,
+                )
+            recorder.on_step(t, obs, command, internals)
+            if on_step is not None:
+                on_step(t, obs, command, internals)
+
+        try:
+            result = run_closed_loop(
+                plant,
+                controller,
+                trajectory,
+                duration_s=duration_s,
+                lookahead_m=lookahead_m,
+                start=start,
+                seed=seed,
+                controller_robot=controller_robot,
+                on_step=step,
+                record_internals=record_internals,
+            )
+        except BaseException:
+            if recorder is not None:
+                try:
+                    recorder.finish()
+                except Exception:  # noqa: BLE001, S110 - the original error matters more
+                    pass
+            raise
+        assert recorder is not None
+        recorder.finish(result.metrics)
+    result.info["log_path"] = str(path)
+    return result

@@ -1,0 +1,233 @@
+"""Every run metric, computed from time series alone (so a log can be re-scored).
+
+Definitions (see docs/metrics.md for the why):
+
+- e = o_z - o_d, the tracked point's error in world x and y, m: ``e_x_*``, ``e_y_*``
+  (RMS over the run and maximum absolute value), ``e_pos_*`` its norm.
+- lateral / along-track error: e projected on the reference's unit normal / tangent, m.
+- heading error: phi minus the reference tangent's direction, wrapped to (-pi, pi], rad.
+- e_r (docs/model.md (M21)): at each sample the RMS over the four wheels of
+  r (thetadot_i - thetadot_ref,i), thetadot_ref,i = (v + sigma_i (b/2) omega_ref) / r with
+  v = |odot_d| and omega_ref = curvature x speed; a speed, m/s.
+- longitudinal slip s_xi = r thetadot_i - v_x - sigma_i (b/2) omega and lateral slip
+  s_yi = -(v_y + x_i omega), m/s: RMS and max over wheels and samples.
+- torque chattering: total variation of each motor torque per second, averaged over the
+  wheels, N m/s.
+- energy: integral of sum_i max(tau_mi omega_mi, 0) dt (what the motors deliver, no
+  regeneration), J; net work: the same without the max, J.
+- time at the torque limit: fraction of wheel-samples with |tau_mi| >= (1 - tol) tau_max, and
+  fraction of samples where any wheel is there.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from ssmr_mj.robot.params import CHI, SIGMA, RobotParams
+
+PAPER_METRIC_KEYS = ("e_x_rms", "e_x_max", "e_y_rms", "e_y_max", "e_r_rms", "e_r_max")
+"""The six columns of the paper's Tables 2 and 3."""
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(x)))) if x.size else math.nan
+
+
+def _max_abs(x: np.ndarray) -> float:
+    return float(np.max(np.abs(x))) if x.size else math.nan
+
+
+def derived_series(
+    series: Mapping[str, np.ndarray], robot: RobotParams, lookahead_m: float
+) -> dict[str, np.ndarray]:
+    """Returns what follows from the per-period record: the applied torque, o_z and its error.
+
+    Args:
+        series: the record's series by name (``ssmr_mj.task.record.split``).
+        robot: parameters (the torque limit).
+        lookahead_m: L, m.
+
+    Returns:
+        ``motor_torque_nm`` (n, 4), the command after the limit; ``tracked_point_m`` (n, 2),
+        o_z; ``error_m`` (n, 2), o_z - o_d.
+    """
+    lim = robot.motor_torque_limit_nm
+    pose = series["pose"]
+    phi = pose[:, 2]
+    tracked = pose[:, :2] + lookahead_m * np.stack((np.cos(phi), np.sin(phi)), axis=1)
+    return {
+        "motor_torque_nm": np.clip(series["motor_torque_cmd_nm"], -lim, lim),
+        "tracked_point_m": tracked,
+        "error_m": tracked - series["reference_pos_m"],
+    }
+
+
+def metrics_of_series(
+    series: Mapping[str, np.ndarray], robot: RobotParams, lookahead_m: float, **options: Any
+) -> dict[str, float]:
+    """Returns ``compute_metrics`` of a run's series (the record's names, ``ssmr_mj.task.record``).
+
+    The one place that maps the record to the metrics' inputs: the runner and ``ssmr replay``
+    both call it, so a log re-scores to the run's own metrics bit for bit.
+    """
+    applied = series.get("motor_torque_nm")
+    if applied is None:
+        applied = derived_series(series, robot, lookahead_m)["motor_torque_nm"]
+    return compute_metrics(
+        t_s=series["t_s"],
+        pose=series["pose"],
+        body_velocity=series["body_velocity"],
+        wheel_speed_radps=series["wheel_speed_radps"],
+        motor_torque_nm=applied,
+        reference_pos_m=series["reference_pos_m"],
+        reference_vel_mps=series["reference_vel_mps"],
+        reference_acc_mps2=series["reference_acc_mps2"],
+        robot=robot,
+        lookahead_m=lookahead_m,
+        motor_speed_radps=series["motor_speed_radps"],
+        **options,
+    )
+
+
+def compute_metrics(
+    *,
+    t_s: np.ndarray,
+    pose: np.ndarray,
+    body_velocity: np.ndarray,
+    wheel_speed_radps: np.ndarray,
+    motor_torque_nm: np.ndarray,
+    reference_pos_m: np.ndarray,
+    reference_vel_mps: np.ndarray,
+    reference_acc_mps2: np.ndarray,
+    robot: RobotParams,
+    lookahead_m: float,
+    motor_speed_radps: np.ndarray | None = None,
+    torque_limit_tolerance: float = 1e-3,
+    skip_s: float = 0.0,
+) -> dict[str, float]:
+    """Returns every metric of a run, by name (units in docs/metrics.md).
+
+    Args:
+        t_s: (n,) sample times, s (uniform: one control period apart).
+        pose: (n, 3) x m, y m, phi rad.
+        body_velocity: (n, 3) v_x m/s, v_y m/s, omega rad/s.
+        wheel_speed_radps: (n, 4) wheel encoder speeds, rad/s.
+        motor_torque_nm: (n, 4) motor torque applied from each sample to the next, N m.
+        reference_pos_m: (n, 2) o_d, m.
+        reference_vel_mps: (n, 2) odot_d, m/s.
+        reference_acc_mps2: (n, 2) oddot_d, m/s^2.
+        robot: parameters (r, b, l, k, tau_max).
+        lookahead_m: L, m.
+        motor_speed_radps: (n, 4) motor speeds, rad/s; None: k times the wheel speeds.
+        torque_limit_tolerance: relative tolerance of "at the limit".
+        skip_s: ignore samples before this time (transient), s.
+
+    Returns:
+        Floats by name; see the module docstring.
+    """
+    t = np.asarray(t_s, dtype=float)
+    keep = t >= t[0] + skip_s - 1e-12 if t.size else np.zeros(0, bool)
+    t = t[keep]
+    pose = np.asarray(pose, float)[keep]
+    vel = np.asarray(body_velocity, float)[keep]
+    wheel = np.asarray(wheel_speed_radps, float)[keep]
+    tau = np.asarray(motor_torque_nm, float)[keep]
+    od = np.asarray(reference_pos_m, float)[keep]
+    odd = np.asarray(reference_vel_mps, float)[keep]
+    oddd = np.asarray(reference_acc_mps2, float)[keep]
+    if motor_speed_radps is None:
+        motor = wheel * robot.drive_ratio
+    else:
+        motor = np.asarray(motor_speed_radps, float)[keep]
+    r, half_b = robot.wheel_radius_m, robot.track_m / 2
+    sigma, chi = np.asarray(SIGMA), np.asarray(CHI)
+    x_i = chi * robot.wheelbase_m / 2
+
+    phi = pose[:, 2]
+    oz = pose[:, :2] + lookahead_m * np.stack((np.cos(phi), np.sin(phi)), axis=1)
+    err = oz - od
+    speed = np.linalg.norm(odd, axis=1)
+    safe = np.where(speed > 1e-9, speed, 1.0)
+    tangent = odd / safe[:, None]
+    normal = np.stack((-tangent[:, 1], tangent[:, 0]), axis=1)
+    lateral = np.sum(err * normal, axis=1)
+    along = np.sum(err * tangent, axis=1)
+    heading = np.angle(np.exp(1j * (phi - np.arctan2(odd[:, 1], odd[:, 0]))))
+    omega_ref = np.where(
+        speed > 1e-9, (odd[:, 0] * oddd[:, 1] - odd[:, 1] * oddd[:, 0]) / safe**2, 0.0
+    )
+    wheel_ref = (speed[:, None] + sigma[None, :] * half_b * omega_ref[:, None]) / r
+    e_r = np.sqrt(np.mean(np.square(r * (wheel - wheel_ref)), axis=1))
+    v_x, v_y, omega = vel[:, 0], vel[:, 1], vel[:, 2]
+    slip_x = r * wheel - v_x[:, None] - sigma[None, :] * half_b * omega[:, None]
+    slip_y = -(v_y[:, None] + x_i[None, :] * omega[:, None])
+
+    n = len(t)
+    dt = float(np.median(np.diff(t))) if n > 1 else 0.0
+    duration = round(n * dt, 9)  # n samples one period apart, s
+    tv = np.sum(np.abs(np.diff(tau, axis=0)), axis=0) if n > 1 else np.zeros(4)
+    power = np.sum(tau * motor, axis=1)
+    lim = robot.motor_torque_limit_nm * (1.0 - torque_limit_tolerance)
+    at_lim = np.abs(tau) >= lim
+
+    return {
+        "duration_s": duration,
+        "e_x_rms": _rms(err[:, 0]),
+        "e_x_max": _max_abs(err[:, 0]),
+        "e_y_rms": _rms(err[:, 1]),
+        "e_y_max": _max_abs(err[:, 1]),
+        "e_pos_rms": _rms(np.linalg.norm(err, axis=1)),
+        "e_pos_max": _max_abs(np.linalg.norm(err, axis=1)),
+        "e_r_rms": _rms(e_r),
+        "e_r_max": _max_abs(e_r),
+        "lateral_error_rms": _rms(lateral),
+        "lateral_error_max": _max_abs(lateral),
+        "along_track_error_rms": _rms(along),
+        "heading_error_rms": _rms(heading),
+        "heading_error_max": _max_abs(heading),
+        "yaw_rate_error_rms": _rms(omega - omega_ref),
+        "v_y_max": _max_abs(v_y),
+        "slip_long_rms": _rms(slip_x),
+        "slip_long_max": _max_abs(slip_x),
+        "slip_lat_rms": _rms(slip_y),
+        "slip_lat_max": _max_abs(slip_y),
+        "torque_tv_per_s": float(np.mean(tv)) / duration if duration > 0 else math.nan,
+        "energy_j": float(np.sum(np.maximum(tau * motor, 0.0)) * dt),
+        "net_work_j": float(np.sum(power) * dt),
+        "torque_limit_fraction": float(np.mean(at_lim)) if n else math.nan,
+        "torque_limit_any_fraction": float(np.mean(np.any(at_lim, axis=1))) if n else math.nan,
+    }
+
+
+METRIC_UNITS = {
+    "duration_s": "s",
+    "e_x_rms": "m",
+    "e_x_max": "m",
+    "e_y_rms": "m",
+    "e_y_max": "m",
+    "e_pos_rms": "m",
+    "e_pos_max": "m",
+    "e_r_rms": "m/s",
+    "e_r_max": "m/s",
+    "lateral_error_rms": "m",
+    "lateral_error_max": "m",
+    "along_track_error_rms": "m",
+    "heading_error_rms": "rad",
+    "heading_error_max": "rad",
+    "yaw_rate_error_rms": "rad/s",
+    "v_y_max": "m/s",
+    "slip_long_rms": "m/s",
+    "slip_long_max": "m/s",
+    "slip_lat_rms": "m/s",
+    "slip_lat_max": "m/s",
+    "torque_tv_per_s": "N m/s",
+    "energy_j": "J",
+    "net_work_j": "J",
+    "torque_limit_fraction": "1",
+    "torque_limit_any_fraction": "1",
+}
+"""Unit of each metric."""
