@@ -186,3 +186,58 @@ def test_pyproject_lists_every_package():
     listed = set(pyproject["tool"]["setuptools"]["packages"])
     packages = {name for name, path in project_modules().items() if path.name == "__init__.py"}
     assert packages - listed == set()
+
+
+LAYERS = (
+    "errors",
+    "paths",
+    "terrain",
+    "robot",
+    "plants",
+    "task",
+    "faults",
+    "controllers",
+    "envs",
+    "scenario",
+    "run",
+    "log",
+    "replay",
+    "batch",
+    "cli",
+    "docs_tables",
+)
+"""The packages in the order of the run path: each may import the ones before it."""
+
+BACK_EDGES: dict[tuple[str, str], str] = {
+    ("ssmr_mj.robot.suspension_study", "ssmr_mj.plants.base"): "a study run on the MuJoCo plant",
+    ("ssmr_mj.robot.suspension_study", "ssmr_mj.plants.mujoco"): "a study run on the MuJoCo plant",
+    ("ssmr_mj.terrain.params", "ssmr_mj.task.trajectories"): "the default arena is the S path's "
+    "extent",
+    (
+        "ssmr_mj.terrain.presets",
+        "ssmr_mj.task.trajectories",
+    ): "presets place features on the S path",
+    ("ssmr_mj.terrain.fields", "ssmr_mj.scenario.tomlio"): "tomlio checks every parameter table",
+    ("ssmr_mj.faults.base", "ssmr_mj.scenario.tomlio"): "tomlio checks every parameter table",
+    ("ssmr_mj.scenario.core", "ssmr_mj.run.registry"): "a scenario resolves its controller by name",
+    ("ssmr_mj.run.scenario_run", "ssmr_mj.log.mcap"): "reads a log's final status (resume)",
+    ("ssmr_mj.run.scenario_run", "ssmr_mj.log.mcap.files"): "drops an empty log reservation",
+    ("ssmr_mj.run.scenario_run", "ssmr_mj.log.run"): "names the run's log (default_log_path)",
+    ("ssmr_mj.run.scenario_run", "ssmr_mj.log.scenario"): "opens the run's log (scenario_logger)",
+}
+"""Imports against ``LAYERS`` that remain (module, imported module) -> why; none may be added."""
+
+
+def test_imports_follow_the_run_path_except_the_known_back_edges():
+    def layer(module: str) -> int:
+        return LAYERS.index(module.split(".")[1]) if module.count(".") else -1
+
+    found = {}
+    modules = project_modules()
+    for name, path in modules.items():
+        for dep in _imports(name, path)[0] & set(modules):
+            if dep.split(".")[1:2] in (["mjcf"], ["scenarios"]) or dep == "ssmr_mj":
+                continue  # data packages and the version
+            if layer(dep) > layer(name):
+                found[(name, dep)] = BACK_EDGES.get((name, dep), "NEW")
+    assert found == BACK_EDGES
