@@ -42,9 +42,24 @@ class BeltArcGains:
     """Gains of the belt-drive ARC (defaults of docs/model.md §7).
 
     Attributes:
-        c_th_1ps: c_th of s_th = edot + c_th e, 1/s.
+        c_th_1ps: c_th of s_th = edot + c_th e, 1/s. 1.0 (was 5.0): the wheel-angle error
+            matters only through the force it makes; a stiff angle loop turns the allocation's
+            slip-reference noise into torque chatter (docs/controllers.md, "Fidelity").
         k_r_nmsprad: k_r, N m s/rad (rigid-belt stability needs k_r T_s / J_eq <= ~0.7).
-        accel_filter_s: time constant of the thetaddot_d derivative filter, s.
+            0.5 (was 4.6, the paper's K2 reused): with the command-based thetaddot_d the
+            feed-forward carries the wheel, and -k_r s_th was half of the torque chatter.
+        accel_filter_s: time constant of the thetaddot_d derivative filter, s (the derivative
+            of the slip reference when ``accel_reference="command"``).
+        slip_filter_s: time constant of a first-order low-pass on the allocation's slip
+            reference s_x*, s. 0.05: MuJoCo's sliding-contact bounce makes the measured v_x
+            jitter at 30-50 Hz, the inverse tyre model near the friction clip turns that into
+            slip-reference jumps, and differentiated they were the torque chatter; 0.1 s
+            lags too much. 0: no filter.
+        accel_reference: where thetaddot_d comes from. "command" (default): the chassis
+            command's body acceleration (u_x / m + omega v_y + sigma_i (b/2) u_phi / J) / r,
+            passed to ``step``, plus the filtered derivative of the (filtered) slip reference;
+            "measured": the filtered derivative of thetadot_d, which is made of measured
+            speeds and so differentiates sensor noise and the plant's own response.
         shaft_speed_scale_radps: w0 of the Coulomb regressor atan(thetadot / w0), rad/s.
         vartheta_initial: initial [J_eq, A_f, c_eq, D]; None: the robot's nominal values.
         vartheta_min: lower bounds (the ranges of docs/model.md §2.2 reflected to the wheel).
@@ -55,9 +70,11 @@ class BeltArcGains:
             this, rad (while the motor saturates the reference would otherwise run away).
     """
 
-    c_th_1ps: float = 5.0
-    k_r_nmsprad: float = 4.6
+    c_th_1ps: float = 1.0
+    k_r_nmsprad: float = 0.5
     accel_filter_s: float = 0.02
+    slip_filter_s: float = 0.05
+    accel_reference: str = "command"
     shaft_speed_scale_radps: float = 0.05
     vartheta_initial: tuple[float, float, float, float] | None = None
     vartheta_min: tuple[float, float, float, float] = (0.07, 0.02, 0.06, -1.8)
@@ -67,9 +84,15 @@ class BeltArcGains:
     max_angle_error_rad: float = 1.0
 
     def __post_init__(self) -> None:
-        """Rejects an unknown encoder."""
+        """Rejects an unknown encoder or acceleration reference and a negative filter."""
         if self.encoder not in ("motor", "wheel"):
             raise ConfigError(f"belt gains.encoder: 'motor' or 'wheel', got {self.encoder!r}")
+        if self.accel_reference not in ("command", "measured"):
+            raise ConfigError(
+                f"belt gains.accel_reference: 'command' or 'measured', got {self.accel_reference!r}"
+            )
+        if not self.slip_filter_s >= 0:
+            raise ConfigError(f"belt gains.slip_filter_s: must be >= 0 s, got {self.slip_filter_s}")
 
 
 class BeltArc:
@@ -121,6 +144,8 @@ class BeltArc:
         self.sliding_radps = [0.0] * 4
         self.motor_torque_nm = [0.0] * 4
         self.saturated = [False] * 4
+        self.slip_reference_mps = [0.0] * 4
+        self._slip_rate = [0.0] * 4
 
     def step(
         self,
@@ -130,6 +155,7 @@ class BeltArc:
         omega: float,
         angle_rad: list[float],
         speed_radps: list[float],
+        body_accel: tuple[float, float] | None = None,
     ) -> list[float]:
         """Returns the motor torques tau_mi (4,), N m, for the allocated forces.
 
@@ -140,10 +166,15 @@ class BeltArc:
             omega: yaw rate, rad/s.
             angle_rad: wheel angles theta_i (4,) from the chosen encoder, rad.
             speed_radps: wheel speeds thetadot_i (4,) from the chosen encoder, rad/s.
+            body_accel: (vdot_x m/s^2, omegadot rad/s^2) the chassis command asks for, used
+                when ``accel_reference="command"``; None: thetaddot_d from measured speeds.
         """
         gn, ts, r, k = self.gains, self.control_period_s, self._r, self._k
         c_th, k_r, w0 = gn.c_th_1ps, gn.k_r_nmsprad, gn.shaft_speed_scale_radps
         filt = ts / (gn.accel_filter_s + ts)
+        slip_gain = ts / (gn.slip_filter_s + ts)
+        command = gn.accel_reference == "command" and body_accel is not None
+        slip_f, slip_rate = self.slip_reference_mps, self._slip_rate
         ref_w, ref_a, ref_acc = (
             self.reference_speed_radps,
             self.reference_angle_rad,
@@ -151,10 +182,20 @@ class BeltArc:
         )
         lim = self._tau_max
         for i in range(4):
-            wd = (v_x + SIGMA[i] * self._half_b * omega + slip_mps[i]) / r
+            if self._started:
+                old = slip_f[i]
+                slip_f[i] += slip_gain * (slip_mps[i] - old)
+                slip_rate[i] += filt * ((slip_f[i] - old) / ts - slip_rate[i])
+            else:
+                slip_f[i], slip_rate[i] = slip_mps[i], 0.0
+            wd = (v_x + SIGMA[i] * self._half_b * omega + slip_f[i]) / r
             if self._started:
                 ref_a[i] += 0.5 * ts * (wd + ref_w[i])  # trapezoidal integral of thetadot_d
-                ref_acc[i] += filt * ((wd - ref_w[i]) / ts - ref_acc[i])
+                if command:
+                    a_x, a_w = body_accel  # type: ignore[misc]
+                    ref_acc[i] = (a_x + SIGMA[i] * self._half_b * a_w + slip_rate[i]) / r
+                else:
+                    ref_acc[i] += filt * ((wd - ref_w[i]) / ts - ref_acc[i])
             else:
                 ref_a[i] = angle_rad[i]
                 ref_acc[i] = 0.0

@@ -156,19 +156,43 @@ class ChassisArc:
         robot: RobotParams,
         lookahead_m: float,
         control_period_s: float,
+        *,
+        feedback_nspm: tuple[float, float] | None = None,
+        gamma: tuple[float, ...] | None = None,
+        max_error_m: float | None = None,
     ) -> None:
+        """Builds the law from its gains.
+
+        Args:
+            gains: the chassis gains block.
+            robot: the robot (nominal m and J for thetahat(0)).
+            lookahead_m: L, m.
+            control_period_s: T_s, s.
+            feedback_nspm: (k_h, k_n) N s/m replacing ``gains.feedback_gains`` (a controller
+                with its own tuning); None: the gains block's.
+            gamma: Gamma diagonal (6,) replacing ``gains.gamma``; None: the block's.
+            max_error_m: anti-windup bound on |o_z - o_d|, m: beyond it the reference point
+                is moved towards o_z, so a long saturation (low grip, a push) cannot store a
+                large error that is released as a lunge afterwards; None: no bound.
+        """
         if lookahead_m <= 0:
             raise ConfigError(f"lookahead_m: must be > 0 (det T2 = L), got {lookahead_m}")
         self.gains = gains
         self.lookahead_m = float(lookahead_m)
         self.control_period_s = float(control_period_s)
-        self.k_h, self.k_n = gains.feedback_gains(lookahead_m)
+        self.k_h, self.k_n = (
+            gains.feedback_gains(lookahead_m) if feedback_nspm is None else feedback_nspm
+        )
+        if max_error_m is not None and not max_error_m > 0:
+            raise ConfigError(f"chassis max_error_m: must be > 0 m, got {max_error_m}")
+        self.max_error_m = max_error_m
+        self.error_bounded = False
         initial = gains.theta_initial
         if initial is None:
             initial = (robot.total_mass_kg, robot.yaw_inertia_kgm2, 0.0, 0.0, 0.0, 0.0)
         try:
             self.adaptation = ProjectedAdaptation(
-                initial, gains.gamma, gains.theta_min, gains.theta_max
+                initial, gains.gamma if gamma is None else gamma, gains.theta_min, gains.theta_max
             )
         except ValueError as error:
             raise ConfigError(f"chassis gains: {error}") from None
@@ -182,6 +206,7 @@ class ChassisArc:
         self.error_m = (0.0, 0.0)
         self.sliding_mps = (0.0, 0.0)
         self.force_n = (0.0, 0.0)
+        self.error_bounded = False
 
     def step(
         self,
@@ -192,6 +217,8 @@ class ChassisArc:
         ref_acc: np.ndarray,
         *,
         adapt: bool = True,
+        coupling_feedforward: bool = False,
+        lateral_force_n: float | None = None,
     ) -> tuple[float, float]:
         """Computes the chassis force and yaw moment for one control period.
 
@@ -202,6 +229,13 @@ class ChassisArc:
             ref_vel: (2,) odot_d, m/s.
             ref_acc: (2,) oddot_d, m/s^2.
             adapt: update thetahat after computing the control.
+            coupling_feedforward: the reduced model moves v_y into the disturbance, which
+                leaves out m omega v_y along h (m vdot_x = u_x + m omega v_y); True: u_x -=
+                m omega v_y (measured v_y, omega; docs/controllers.md "Fidelity").
+            lateral_force_n: the total lateral tyre force sum Fhat_yi, N, for the lateral-
+                dynamics feed-forward along n: the reduced model reads J omegadot + (J / L)
+                vdot_y = u_phi, so u_phi -= (J / L) vdot_y with vdot_y = sum Fhat_yi / m -
+                omega v_x; None: none (the paper's law).
 
         Returns:
             (u_x N, u_phi N m): total longitudinal force and total yaw moment to apply.
@@ -215,6 +249,11 @@ class ChassisArc:
         xd, yd = vx * c - vy * s, vx * s + vy * c
         ozdx, ozdy = xd - L * w * s, yd + L * w * c
         ex, ey = ozx - float(ref_pos[0]), ozy - float(ref_pos[1])
+        bound = self.max_error_m
+        self.error_bounded = bound is not None and ex * ex + ey * ey > bound * bound
+        if self.error_bounded:
+            scale = bound / math.hypot(ex, ey)  # type: ignore[operator]
+            ex, ey = ex * scale, ey * scale
         edx, edy = ozdx - float(ref_vel[0]), ozdy - float(ref_vel[1])
         sx, sy = edx + lam * ex, edy + lam * ey
         rvx, rvy = float(ref_vel[0]) - lam * ex, float(ref_vel[1]) - lam * ey
@@ -229,6 +268,10 @@ class ChassisArc:
         # u_x = h^T F_z, u_phi = L n^T F_z with F_z = Y thetahat - K_s s
         u_x = th[0] * y_m - th[2] - self.k_h * hs
         u_phi = L * (th[1] * y_j - th[4] / L + th[5] * y_mr - self.k_n * ns)
+        if coupling_feedforward:
+            u_x -= th[0] * w * vy
+        if lateral_force_n is not None:
+            u_phi -= (th[1] / L) * (lateral_force_n / th[0] - w * vx)
         if adapt:
             # eta = -Y^T s
             eta = (-y_m * hs, -y_j * ns, hs, 0.0, ns / L, -y_mr * ns)

@@ -22,6 +22,48 @@ from ssmr_mj.observation import Observation
 
 
 @dataclass(frozen=True)
+class FidelitySettings:
+    """What the proposed controller adds to the chassis ARC (docs/controllers.md, "Fidelity").
+
+    The chassis block itself stays the shared ``ChassisArcGains`` (the dynamics baseline uses
+    the same presets); these settings say how this controller uses it.
+
+    Attributes:
+        tuned_feedback_nspm: (k_h, k_n) N s/m used when the chassis preset is "tuned" and
+            neither gain is overridden. (400, 1200), twice the shared table: the allocation
+            and belt layers deliver the force, so the chassis loop can be stiffer than the
+            open-loop dynamics baseline's, and the anti-windup below keeps it robust.
+            None: the preset's table. Preset "paper" always gives the paper's gains.
+        disturbance_gamma: Gamma on the d_x and d_phi estimates under the preset "tuned"
+            when ``chassis.gamma`` is left at its default. 1380 (30x the paper's 46):
+            on MuJoCo the force the controller cannot model (contact-point slip the
+            sensors do not see, the effective rolling radius) varies slowly and is rejected
+            only as fast as d_x / d_phi adapt. None: ``chassis.gamma``.
+        max_error_m: anti-windup, part one: the reference point is moved so that
+            |o_z - o_d| <= this, m (never active on the nominal paths). None: off.
+        freeze_on_saturation: anti-windup, part two: no adaptation step after a step whose
+            allocation clipped a force or could not meet the yaw moment (the estimates would
+            otherwise integrate an error the wheels cannot correct; low grip lost the path
+            without it).
+        coupling_feedforward: u_x -= m omega v_y, the term along h the reduced model folds
+            into d_x (``ChassisArc.step``); it needs only measured speeds and helped on both
+            plants (MuJoCo S e_x 5.8e-4 -> 5.2e-4, reference S 3.6e-4 -> 2.3e-4).
+        lateral_feedforward: u_phi -= (J / L) vdot_y along n with vdot_y from the previous
+            allocation's sum Fhat_yi. Off by default: Fhat_yi comes from the controller's tyre
+            model, which on MuJoCo's contact is wrong by more than the term (S e_x 5.2e-4 ->
+            4.6e-3, torque TV x5); on the reference plant, whose tyres are that model, it
+            is what reaches the paper's S errors (docs/results.md).
+    """
+
+    tuned_feedback_nspm: tuple[float, float] | None = (400.0, 1200.0)
+    disturbance_gamma: float | None = 1380.0
+    max_error_m: float | None = 0.02
+    freeze_on_saturation: bool = True
+    coupling_feedforward: bool = True
+    lateral_feedforward: bool = False
+
+
+@dataclass(frozen=True)
 class CoordinatedArcGains:
     """Gains of the proposed controller, one block per layer.
 
@@ -29,11 +71,14 @@ class CoordinatedArcGains:
         chassis: chassis ARC gains (preset "tuned" unless changed).
         allocation: allocation settings.
         belt: belt-drive ARC gains.
+        fidelity: how this controller uses the chassis block (its tuning, anti-windup,
+            lateral feed-forward).
     """
 
     chassis: ChassisArcGains = field(default_factory=ChassisArcGains)
     allocation: AllocationSettings = field(default_factory=AllocationSettings)
     belt: BeltArcGains = field(default_factory=BeltArcGains)
+    fidelity: FidelitySettings = field(default_factory=FidelitySettings)
 
 
 class CoordinatedArc(Controller):
@@ -53,7 +98,30 @@ class CoordinatedArc(Controller):
         self._ctx = context
         rb = context.robot
         g = self.gains
-        self.chassis = ChassisArc(g.chassis, rb, context.lookahead_m, context.control_period_s)
+        fd, ch = g.fidelity, g.chassis
+        tuned = ch.preset == "tuned"
+        feedback = gamma = None
+        if tuned and fd.tuned_feedback_nspm is not None:
+            k_h, k_n = fd.tuned_feedback_nspm
+            feedback = (
+                k_h if ch.k_h_nspm is None else ch.k_h_nspm,
+                k_n if ch.k_n_nspm is None else ch.k_n_nspm,
+            )
+        if tuned and fd.disturbance_gamma is not None and ch.gamma == ChassisArcGains.gamma:
+            gamma = list(ch.gamma)
+            gamma[2] = gamma[4] = fd.disturbance_gamma
+            gamma = tuple(gamma)
+        self.chassis = ChassisArc(
+            ch,
+            rb,
+            context.lookahead_m,
+            context.control_period_s,
+            feedback_nspm=feedback,
+            gamma=gamma,
+            max_error_m=fd.max_error_m,
+        )
+        self._saturated = False
+        self.adaptation_frozen = False
         self.allocation = ControlAllocation(g.allocation, rb, context.control_period_s)
         self.belt = BeltArc(g.belt, rb, context.control_period_s)
         self._inv_k = 1.0 / rb.drive_ratio
@@ -64,16 +132,32 @@ class CoordinatedArc(Controller):
         if self._ctx is None:
             raise RuntimeError("CoordinatedArc.step before reset")
         pos, vel, acc = self._ctx.trajectory.sample(t)
-        u_x, u_phi = self.chassis.step(obs.pose, obs.body_velocity, pos, vel, acc)
+        alloc, fd = self.allocation, self.gains.fidelity
+        # the previous allocation's saturation: this step's cannot be known before u is made
+        self.adaptation_frozen = fd.freeze_on_saturation and self._saturated
+        lateral = sum(alloc.lateral_force_n) if fd.lateral_feedforward else None
+        u_x, u_phi = self.chassis.step(
+            obs.pose,
+            obs.body_velocity,
+            pos,
+            vel,
+            acc,
+            adapt=not self.adaptation_frozen,
+            coupling_feedforward=fd.coupling_feedforward,
+            lateral_force_n=lateral,
+        )
         v_x, v_y, omega = obs.body_velocity.tolist()
-        alloc = self.allocation
         force = alloc.allocate(u_x, u_phi, v_x, v_y, omega, alloc.loads(obs.wheel_normal_load_n))
+        self._saturated = alloc.force_clipped or alloc.yaw_saturated
+        th = self.chassis.adaptation.estimate
+        # the body acceleration the chassis command asks for (true dynamics, docs/model.md §3)
+        body_accel = (u_x / th[0] + omega * v_y, u_phi / th[1])
         if self._motor_encoder:
             angle = (obs.motor_angle_rad * self._inv_k).tolist()
             speed = (obs.motor_speed_radps * self._inv_k).tolist()
         else:
             angle, speed = obs.wheel_angle_rad.tolist(), obs.wheel_speed_radps.tolist()
-        tau = self.belt.step(force, alloc.slip_mps, v_x, omega, angle, speed)
+        tau = self.belt.step(force, alloc.slip_mps, v_x, omega, angle, speed, body_accel)
         return np.array(tau)
 
     def internals(self) -> dict[str, float | np.ndarray]:
@@ -93,6 +177,8 @@ class CoordinatedArc(Controller):
             "lateral_moment_hat_nm": al.lateral_moment_nm,
             "yaw_residual_nm": al.yaw_residual_nm,
             "force_clipped": float(al.force_clipped),
+            "adaptation_frozen": float(self.adaptation_frozen),
+            "error_bounded": float(ch.error_bounded),
             "yaw_saturated": float(al.yaw_saturated),
             "wheel_force_saturated": np.array(al.wheel_saturated, dtype=float),
             "wheel_speed_ref_radps": np.array(bt.reference_speed_radps),

@@ -7,8 +7,11 @@ from ssmr_mj.params import RobotParams
 
 T_S = 0.01
 
+PAPER_LOOP = {"k_r_nmsprad": 4.6, "c_th_1ps": 5.0, "slip_filter_s": 0.0}
+"""The belt loop before the fidelity change (the paper's K2 as k_r): the rates quoted below."""
 
-def lifted_wheel(k_span, encoder, *, duration_s=3.0, dt=2e-5, omega_ref=5.0):
+
+def lifted_wheel(k_span, encoder, *, duration_s=3.0, dt=2e-5, omega_ref=5.0, gains=PAPER_LOOP):
     """A lifted wheel (F_x = 0) behind the two-mass belt of docs/model.md (M4), under the belt ARC.
 
     Returns the peak |thetadot_wheel - omega_ref| over the last second, rad/s (inf: diverged).
@@ -17,7 +20,7 @@ def lifted_wheel(k_span, encoder, *, duration_s=3.0, dt=2e-5, omega_ref=5.0):
     j1, j2 = rb.pulley_side_inertia_kgm2, rb.wheel_side_inertia_kgm2
     r1, r2 = rb.driving_pulley_radius_m, rb.driven_pulley_radius_m
     kb, cb = rb.belt_stiffness_npm, rb.belt_damping_nspm
-    ctl = BeltArc(BeltArcGains(encoder=encoder), rb, T_S)
+    ctl = BeltArc(BeltArcGains(encoder=encoder, **gains), rb, T_S)
     tg = wg = tw = ww = 0.0
     n_sub = round(T_S / dt)
     peak = 0.0
@@ -50,6 +53,12 @@ def test_motor_encoder_loop_is_stable_with_every_belt(k_span):
     assert lifted_wheel(k_span, "motor") < 0.05
 
 
+@pytest.mark.parametrize("k_span", [1e4, 1e5, 1e6])
+def test_default_soft_loop_is_stable_with_every_belt(k_span):
+    # the default k_r = 0.5, c_th = 1 loop converges more slowly (c_th = 1/s) but as surely
+    assert lifted_wheel(k_span, "motor", duration_s=8.0, gains={}) < 0.01
+
+
 def test_wheel_encoder_loop_excites_a_soft_belt():
     # docs/model.md §7: across a compliant belt a 100 Hz loop on the wheel encoder rings (6.7
     # and 21 Hz modes at 1e4 and 1e5 N/m per span) and is fine at 1e6 N/m (67 Hz)
@@ -61,7 +70,7 @@ def test_wheel_encoder_loop_excites_a_soft_belt():
 def rigid_wheel_run(force_n, slip_mps, *, wheel_force, duration_s=2.0, dt=5e-4, **gains):
     """Rigid belt wheel J_eq thetaddot = k tau - r F_x - c thetadot - A_f S - D under the ARC."""
     rb = RobotParams()
-    ctl = BeltArc(BeltArcGains(**gains), rb, T_S)
+    ctl = BeltArc(BeltArcGains(**{**PAPER_LOOP, **gains}), rb, T_S)
     th = w = 0.0
     hist = []
     for _ in range(round(duration_s / T_S)):
