@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 
 from ssmr_mj.batch.engine import run_batch
 from ssmr_mj.batch.executors import default_workers, max_workers
@@ -31,6 +32,25 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "file", help=f"batch file (path, or a library name such as paper); at most {MAX_RUNS} runs"
     )
+    p.add_argument("--out", default=None, help="output folder (default out/<batch name>)")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="skip runs that are already complete (only into a folder of this same batch file)",
+    )
+    add_engine_arguments(
+        p,
+        force_help="rerun every run into an existing --out, even one holding another batch or "
+        "other files (its manifest and tables are replaced; other files are kept)",
+    )
+    p.set_defaults(func=run)
+
+
+def add_engine_arguments(p: argparse.ArgumentParser, *, force_help: str) -> None:
+    """Adds how a batch runs: --workers, --backend, --address, --force, --progress.
+
+    ``ssmr batch`` and ``ssmr paper`` (a report over a batch) share them.
+    """
     p.add_argument(
         "--workers",
         type=int,
@@ -45,25 +65,33 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         help="process: local process pool (default); ray: a Ray cluster; inline: serial",
     )
     p.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
-    p.add_argument("--out", default=None, help="output folder (default out/<batch name>)")
-    p.add_argument(
-        "--resume",
-        action="store_true",
-        help="skip runs that are already complete (only into a folder of this same batch file)",
-    )
-    p.add_argument(
-        "--force",
-        action="store_true",
-        help="rerun every run into an existing --out, even one holding another batch or "
-        "other files (its manifest and tables are replaced; other files are kept)",
-    )
+    p.add_argument("--force", action="store_true", help=force_help)
     p.add_argument(
         "--progress",
         action=argparse.BooleanOptionalAction,
         default=None,
         help="progress bar (default: only on a terminal)",
     )
-    p.set_defaults(func=run)
+
+
+def run_interruptible(command: str, body: Callable[[], int], how_to_continue: str) -> int:
+    """Runs ``body`` with the termination signals turned into a clean stop (exit 130).
+
+    Args:
+        command: the sub-command's name, for the message.
+        body: the work; returns the exit code.
+        how_to_continue: what the user runs to continue an interrupted batch.
+    """
+    with termination_signals():
+        try:
+            return body()
+        except BatchInterrupted as signal:
+            if signal.manifest is None:
+                what = "before the batch started; nothing was written"
+            else:
+                what = f"{signal.manifest} says interrupted; {how_to_continue}"
+            print(f"ssmr {command}: interrupted by {signal.name}: {what}", file=sys.stderr)
+            return INTERRUPTED_EXIT_CODE
 
 
 def run(args: argparse.Namespace) -> int:
@@ -72,16 +100,7 @@ def run(args: argparse.Namespace) -> int:
     Returns:
         0 if every run completed, 1 if any failed or diverged, 130 if interrupted.
     """
-    with termination_signals():
-        try:
-            return _run(args)
-        except BatchInterrupted as signal:
-            if signal.manifest is None:
-                what = "before the batch started; nothing was written"
-            else:
-                what = f"{signal.manifest} says interrupted; --resume continues the batch"
-            print(f"ssmr batch: interrupted by {signal.name}: {what}", file=sys.stderr)
-            return INTERRUPTED_EXIT_CODE
+    return run_interruptible("batch", lambda: _run(args), "--resume continues the batch")
 
 
 def _run(args: argparse.Namespace) -> int:

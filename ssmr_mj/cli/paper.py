@@ -35,8 +35,7 @@ from typing import Any
 import numpy as np
 
 from ssmr_mj.batch import BatchSpec, RunTask, expand_batch, load_batch, run_batch
-from ssmr_mj.batch.executors import default_workers, max_workers
-from ssmr_mj.batch.signals import INTERRUPTED_EXIT_CODE, BatchInterrupted, termination_signals
+from ssmr_mj.cli.batch import add_engine_arguments, run_interruptible
 from ssmr_mj.controllers.chassis_arc import ChassisArcGains
 from ssmr_mj.controllers.presets import default_preset, preset_names
 from ssmr_mj.errors import ConfigError, SsmrError
@@ -111,21 +110,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--quick", action="store_true", help="short runs: S 5 s, figure-eight 20 s")
     p.add_argument("--no-plots", action="store_true", help="skip the Figures 7-10 plots")
-    p.add_argument(
-        "--workers",
-        type=int,
-        default=None,
-        help=f"parallel runs, 1..{max_workers()} (default {default_workers()})",
-    )
-    p.add_argument("--backend", default="process", choices=("process", "ray", "inline"))
-    p.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
-    p.add_argument("--force", action="store_true", help="rerun every run (see ssmr batch --force)")
-    p.add_argument(
-        "--progress",
-        action=argparse.BooleanOptionalAction,
-        default=None,
-        help="progress bar (default: only on a terminal)",
-    )
+    add_engine_arguments(p, force_help="rerun every run (see ssmr batch --force)")
     p.set_defaults(func=run)
 
 
@@ -361,16 +346,7 @@ def run(args: argparse.Namespace) -> int:
     Returns:
         0 if every run completed, 1 if any failed or diverged, 130 if interrupted.
     """
-    with termination_signals():
-        try:
-            return _run(args)
-        except BatchInterrupted as signal:
-            if signal.manifest is None:
-                what = "before the batch started; nothing was written"
-            else:
-                what = f"{signal.manifest} says interrupted; the same command continues"
-            print(f"ssmr paper: interrupted by {signal.name}: {what}", file=sys.stderr)
-            return INTERRUPTED_EXIT_CODE
+    return run_interruptible("paper", lambda: _run(args), "the same command continues")
 
 
 def _run(args: argparse.Namespace) -> int:

@@ -20,7 +20,9 @@ BEING_REWRITTEN: frozenset[str] = frozenset()
 
 # The two document names, upper case and whole words (so MjSpec, build_spec and STATE_SPEC
 # pass). Built from pieces so that this file does not match itself.
-OUTSIDE_DOCUMENT = re.compile(r"\b(?:" + "SP" + "EC" + "|" + "CONVEN" + "TIONS" + r")\b")
+OUTSIDE_DOCUMENT = re.compile(
+    r"\b(?:" + "SP" + "EC" + "|" + "CONVEN" + "TIONS" + "|" + "NO" + "TES" + r"\.md" + r")\b"
+)
 
 # "model.md (8)", "model.md (M3)", "model.md (8)-(9)", "model.md (27) and (28)"; a citation
 # wrapped inside a Python comment may carry "#" between its parts.
