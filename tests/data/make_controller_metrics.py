@@ -4,8 +4,9 @@ Run from the repository root: ``.venv/bin/python tests/data/make_controller_metr
 calls ``ssmr run --plant reference --duration 3 --json --no-log`` for each built-in controller
 on the S path and the figure-eight, with the chassis presets ``tuned`` and ``paper`` where the
 controller has a chassis ARC, and keeps every metric (not ``run_id``, ``wall_s``).
-tests/controllers/test_controller_metrics.py reruns the same commands and asserts equality. Rewrite the
-file only on purpose, after a change that is meant to change a controller's numbers.
+tests/controllers/test_controller_metrics.py reruns the same commands and asserts equality.
+Rewrite the file only on purpose, after a change that is meant to change a controller's
+numbers.
 """
 
 from __future__ import annotations
