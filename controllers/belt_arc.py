@@ -20,14 +20,20 @@ gives J_eq sdot_th = -k_r s_th + psi^T varthetatilde + r (F_x* - F_x).
 Encoders: ``encoder="motor"`` (default) closes the loop on the motor encoders divided by k,
 collocated with the actuator; with a compliant belt a 100 Hz loop closed on the wheel encoder
 excites the belt mode (docs/model.md §7). ``encoder="wheel"`` is there to show that.
+
+Encoder faults: ``EncoderCheck`` (controllers/encoder_check.py) checks each reading; while a
+wheel's reading is frozen or jumping the wheel runs on feed-forward only (the measured speed
+replaced by thetadot_d, no -k_r s_th, no adaptation step), and when it is good again e and the
+reference angle restart from that reading (theta_di = theta_i), so the command has no bump.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from ssmr_mj.controllers.adaptation import ProjectedAdaptation
+from ssmr_mj.controllers.encoder_check import EncoderCheck, EncoderCheckSettings
 from ssmr_mj.errors import ConfigError
 from ssmr_mj.robot.params import SIGMA, RobotParams
 
@@ -68,6 +74,8 @@ class BeltArcGains:
         encoder: "motor" (collocated, default) or "wheel": which encoder the loop reads.
         max_angle_error_rad: anti-windup: theta_di is dragged along so that |e| never exceeds
             this, rad (while the motor saturates the reference would otherwise run away).
+        encoder_check: the plausibility check of the encoder reading (frozen or jumping)
+            and the feed-forward fallback; ``encoder_check.enabled = False`` switches it off.
     """
 
     c_th_1ps: float = 1.0
@@ -82,6 +90,7 @@ class BeltArcGains:
     gamma: tuple[float, float, float, float] = (0.0, 0.0, 0.05, 2.0)
     encoder: str = "motor"
     max_angle_error_rad: float = 1.0
+    encoder_check: EncoderCheckSettings = field(default_factory=EncoderCheckSettings)
 
     def __post_init__(self) -> None:
         """Rejects an unknown encoder or acceleration reference and a negative filter."""
@@ -106,6 +115,7 @@ class BeltArc:
         motor_torque_nm: tau_mi (4,) after the limit, N m.
         saturated: (4,) True where the motor limit cut the command.
         adaptation: one ``ProjectedAdaptation`` per wheel.
+        encoder_check: the plausibility check (``bad`` per wheel, notices).
     """
 
     def __init__(self, gains: BeltArcGains, robot: RobotParams, control_period_s: float) -> None:
@@ -131,12 +141,16 @@ class BeltArc:
             ]
         except ValueError as error:
             raise ConfigError(f"belt gains: {error}") from None
+        self.encoder_check = EncoderCheck(
+            gains.encoder_check, robot.drive_ratio, self.control_period_s
+        )
         self.reset()
 
     def reset(self) -> None:
         """Restores the initial estimates; the reference angle restarts at the next step."""
         for ad in self.adaptation:
             ad.reset()
+        self.encoder_check.reset()
         self._started = False
         self.reference_speed_radps = [0.0] * 4
         self.reference_angle_rad = [0.0] * 4
@@ -181,6 +195,7 @@ class BeltArc:
             self.reference_accel_radps2,
         )
         lim = self._tau_max
+        check = self.encoder_check
         for i in range(4):
             if self._started:
                 old = slip_f[i]
@@ -200,6 +215,24 @@ class BeltArc:
                 ref_a[i] = angle_rad[i]
                 ref_acc[i] = 0.0
             ref_w[i] = wd
+            if not check.update(i, angle_rad[i], wd):
+                # Bad reading: feed-forward only, thetadot_d standing in for the measurement;
+                # no feedback and no adaptation step, so nothing integrates the bad reading.
+                psi = (
+                    ref_acc[i],
+                    TWO_OVER_PI * math.atan(wd / w0),
+                    wd,
+                    1.0,
+                )
+                est = self.adaptation[i].estimate
+                tau = (r * force_n[i] + sum(p * q for p, q in zip(psi, est, strict=True))) / k
+                self.saturated[i] = abs(tau) > lim
+                self.motor_torque_nm[i] = min(max(tau, -lim), lim)
+                self.sliding_radps[i] = 0.0
+                continue
+            if check.resynced[i]:
+                # Bumpless re-synchronisation: the error restarts from the first good reading.
+                ref_a[i] = angle_rad[i]
             e = angle_rad[i] - ref_a[i]
             if abs(e) > gn.max_angle_error_rad:
                 e = math.copysign(gn.max_angle_error_rad, e)

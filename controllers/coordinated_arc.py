@@ -160,6 +160,12 @@ class CoordinatedArc(Controller):
         tau = self.belt.step(force, alloc.slip_mps, v_x, omega, angle, speed, body_accel)
         return np.array(tau)
 
+    def notices(self) -> list[str]:
+        """Returns the belt ARC's encoder-fault detections and recoveries since the last call."""
+        if self._ctx is None:
+            return []
+        return self.belt.encoder_check.take_notices()
+
     def internals(self) -> dict[str, float | np.ndarray]:
         """Returns estimates, sliding variables, forces, references and saturation flags."""
         ch, al, bt = self.chassis, self.allocation, self.belt

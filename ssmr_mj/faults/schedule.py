@@ -161,7 +161,7 @@ class EventPlant:
 class SensorFaultController(Controller):
     """Wraps a controller so that it sees the observation through ``EventPlant.sensor_view``.
 
-    Its name, reset and internals are the wrapped controller's.
+    Its name, reset, internals and notices are the wrapped controller's.
     """
 
     def __init__(self, inner: Controller, plant: EventPlant) -> None:
@@ -186,3 +186,8 @@ class SensorFaultController(Controller):
     def internals(self) -> dict[str, float | np.ndarray]:
         """Returns the wrapped controller's internals."""
         return self.inner.internals()
+
+    def notices(self) -> list[str]:
+        """Returns the wrapped controller's notices (none if it predates ``notices``)."""
+        notices = getattr(self.inner, "notices", None)
+        return notices() if notices is not None else []

@@ -94,6 +94,13 @@ class Controller(abc.ABC):
         """Returns named internal values of the last step (estimates, sliding variables...)."""
         return {}
 
+    def notices(self) -> list[str]:
+        """Returns messages raised since the last call (e.g. a sensor fault found); [] here.
+
+        A scenario log writes each on ``/events`` at the period's time.
+        """
+        return []
+
 
 def interface_problems(cls: type) -> list[str]:
     """Returns what ``cls`` lacks of the declared ``Controller`` interface ([] if nothing).
