@@ -1,11 +1,11 @@
 """Every closed-loop run to one MCAP file: the bridge between the runner and ``mcaplog``.
 
-:func:`log_run` is ``run_closed_loop`` with a log: it opens a :class:`RunLog` (a
-``RunLogger`` with the run's metadata and attachments), logs the terrain and the reference
-path once, logs every control period through ``run_closed_loop``'s ``on_step`` hook
-(:class:`RunRecorder`), the integration state at 1 Hz and at the end, and the run's metrics
-when it completes. The status record says ``completed``, ``diverged at t=...``,
-``interrupted`` or ``failed``. ``ssmr run`` and the batch code both call it.
+:func:`open_run_log` opens a :class:`RunLog` (a ``RunLogger`` with the run's metadata and
+attachments); :class:`RunRecorder` logs the terrain and the reference path once, every control
+period through ``run_closed_loop``'s ``on_step`` hook, the integration state at 1 Hz and at
+the end, and the run's metrics when it completes. The status record says ``completed``,
+``diverged at t=...``, ``interrupted`` or ``failed``. Every run reaches them through
+``ssmr_mj.log.scenario.ScenarioLog`` (the one run path), so every log holds its scenario.
 
 Per control period (docs/logging.md has the schemas and units):
 
@@ -50,7 +50,6 @@ from ssmr_mj.plants.observation import Observation
 from ssmr_mj.plants.reference import ReferencePlant
 from ssmr_mj.robot import names
 from ssmr_mj.robot.params import WHEELS, RobotParams
-from ssmr_mj.run.runner import RunResult, StepCallback, run_closed_loop
 from ssmr_mj.task.controller import Controller, Trajectory
 from ssmr_mj.task.record import PERIOD_RECORD, RECORD_WIDTH, fill_row
 from ssmr_mj.task.trajectories import TRAJECTORIES
@@ -682,113 +681,3 @@ def open_run_log(
     files.update(attachments or {})
     # replace: a batch rerun writes its run id's log again (default_log_path names are new).
     return RunLog(path, metadata=meta, attachments=files, replace=True)
-
-
-def log_run(
-    path: str | Path,
-    plant: Plant,
-    controller: Controller,
-    trajectory: Trajectory,
-    *,
-    duration_s: float,
-    lookahead_m: float = 0.3,
-    start: str | InitialState = "trajectory",
-    seed: int = 0,
-    controller_robot: RobotParams | None = None,
-    on_step: StepCallback | None = None,
-    record_internals: bool = True,
-    plot_every: int = DEFAULT_PLOT_EVERY,
-    state_period_s: float = 1.0,
-    settings_extra: Mapping[str, Any] | None = None,
-    metadata: Mapping[str, Any] | None = None,
-    attachments: Mapping[str, bytes | str] | None = None,
-) -> RunResult:
-    """``run_closed_loop`` writing one ``.mcap`` log at ``path``.
-
-    The arguments up to ``record_internals`` are ``run_closed_loop``'s (``on_step`` is called
-    after the logger's). The log closes with status ``completed``, ``diverged at t=...``
-    (the ``PhysicsError`` propagates), ``interrupted`` (KeyboardInterrupt propagates) or
-    ``failed: ...``.
-
-    Args:
-        path: the ``.mcap`` file to write (folders created).
-        plant: the plant.
-        controller: the controller.
-        trajectory: the reference.
-        duration_s: run length, s.
-        lookahead_m: L, m.
-        start: as for ``run_closed_loop``.
-        seed: as for ``run_closed_loop``.
-        controller_robot: as for ``run_closed_loop``.
-        on_step: a further per-period callback.
-        record_internals: as for ``run_closed_loop``.
-        plot_every: log the plotting channels every this many periods.
-        state_period_s: period of ``/state``, s (rounded to whole control periods).
-        settings_extra: more keys for ``run.json`` (a scenario, the command line...).
-        metadata: more ``run`` metadata keys.
-        attachments: more attachments (``scenario.toml``...).
-
-    Returns:
-        The ``RunResult``.
-    """
-    state_every = max(1, round(state_period_s / plant.control_period_s))
-    settings = run_settings(
-        plant,
-        controller,
-        trajectory,
-        duration_s=duration_s,
-        lookahead_m=lookahead_m,
-        start=start,
-        seed=seed,
-        controller_robot=controller_robot,
-        plot_every=plot_every,
-        state_every=state_every,
-        extra=settings_extra,
-    )
-    with open_run_log(
-        path, plant, controller, settings=settings, metadata=metadata, attachments=attachments
-    ) as log:
-        recorder: RunRecorder | None = None
-
-        def step(t: float, obs: Observation, command: np.ndarray, internals: dict) -> None:
-            nonlocal recorder
-            if recorder is None:
-                # Built on the first period, after the runner's reset: the frames and the
-                # first /state must see the reset state.
-                recorder = RunRecorder(
-                    log,
-                    plant,
-                    trajectory,
-                    lookahead_m=lookahead_m,
-                    duration_s=duration_s,
-                    plot_every=plot_every,
-                    state_every=state_every,
-                )
-            recorder.on_step(t, obs, command, internals)
-            if on_step is not None:
-                on_step(t, obs, command, internals)
-
-        try:
-            result = run_closed_loop(
-                plant,
-                controller,
-                trajectory,
-                duration_s=duration_s,
-                lookahead_m=lookahead_m,
-                start=start,
-                seed=seed,
-                controller_robot=controller_robot,
-                on_step=step,
-                record_internals=record_internals,
-            )
-        except BaseException:
-            if recorder is not None:
-                try:
-                    recorder.finish()
-                except Exception:  # noqa: BLE001, S110 - the original error matters more
-                    pass
-            raise
-        assert recorder is not None
-        recorder.finish(result.metrics)
-    result.info["log_path"] = str(path)
-    return result

@@ -385,15 +385,14 @@ def logged_scenario(run: RunData) -> Any:
     """Returns the ``Scenario`` of the log's ``scenario.toml``, checked against its run id.
 
     Raises:
-        ConfigError: no ``scenario.toml`` (a log from before scenario logs, or one written by
-            ``run_logging.log_run``), a scenario that does not parse, or one whose run id is
-            not the logged one.
+        ConfigError: no ``scenario.toml`` (a log from before scenario logs), a scenario that
+            does not parse, or one whose run id is not the logged one.
     """
     text = run.log.attachments().get(SCENARIO_ATTACHMENT)
     if text is None:
         raise ConfigError(
-            f"{run.path}: no {SCENARIO_ATTACHMENT} attachment: the log predates scenario logs "
-            "(or came from run_logging.log_run), and --verify re-runs the logged scenario"
+            f"{run.path}: no {SCENARIO_ATTACHMENT} attachment: the log predates scenario logs, "
+            "and --verify re-runs the logged scenario"
         )
     if isinstance(text, bytes):
         text = text.decode("utf-8", errors="replace")

@@ -14,13 +14,11 @@ from pathlib import Path
 import pytest
 
 from ssmr_mj import cli
-from ssmr_mj.errors import ConfigError
-from ssmr_mj.log.run import log_run
-from ssmr_mj.plants.factory import make_plant
+from ssmr_mj.log.scenario import scenario_logger
 from ssmr_mj.replay import load_run, metrics_from_log, verify_run
 from ssmr_mj.replay.video import ffmpeg_executable, frame_times
-from ssmr_mj.run.registry import create_controller
-from ssmr_mj.task.trajectories import make_trajectory
+from ssmr_mj.run.scenario_run import run_scenario
+from ssmr_mj.scenario.core import load_scenario
 
 SSMR = [sys.executable, "-m", "ssmr_mj.cli"]
 
@@ -58,16 +56,16 @@ def test_replay_metrics_equal_the_printed_ones_exactly(figure8):
 
 
 def test_metrics_api_equals_the_run_result(tmp_path):
-    plant = make_plant("reference")
-    controller = create_controller("dynamic_arc", None)
-    trajectory = make_trajectory("s")
-    result = log_run(tmp_path / "s.mcap", plant, controller, trajectory, duration_s=1.5)
+    scenario = load_scenario(
+        "s-flat", ["plant=reference", "duration_s=1.5", "controller.name=dynamic_arc"]
+    )
+    outcome = run_scenario(scenario, logger_factory=scenario_logger(tmp_path / "s.mcap"))
+    result = outcome.result
     assert metrics_from_log(tmp_path / "s.mcap") == result.metrics
     run = load_run(tmp_path / "s.mcap")
     assert (run.t_s == result.series["t_s"]).all()
     assert (run.motor_torque_nm == result.series["motor_torque_nm"]).all()
-    with pytest.raises(ConfigError, match="no scenario.toml attachment"):
-        verify_run(run)  # tests/replay/test_verify.py: --verify re-runs logged scenarios
+    assert verify_run(run).identical  # tests/replay/test_verify.py covers --verify
 
 
 def test_plots_are_written(figure8, tmp_path):

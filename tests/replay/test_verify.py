@@ -10,13 +10,9 @@ from mcap.writer import CompressionType, Writer
 
 from ssmr_mj.cli import main
 from ssmr_mj.errors import ConfigError, PhysicsError
-from ssmr_mj.log.run import log_run
 from ssmr_mj.plants import mujoco as sim
-from ssmr_mj.plants.factory import make_plant
 from ssmr_mj.replay import load_run, verify_run
-from ssmr_mj.run.registry import create_controller
 from ssmr_mj.scenario.core import list_library, load_scenario
-from ssmr_mj.task.trajectories import make_trajectory
 
 SCENARIOS = [name for name, kind, _ in list_library() if kind == "scenario"]
 
@@ -44,10 +40,11 @@ def _verify(capsys, log):
     return rc, captured.out + captured.err
 
 
-def _copy_log(src, dst, *, command_at_ns=None, delta=0.0, attachments=None):
+def _copy_log(src, dst, *, command_at_ns=None, delta=0.0, attachments=None, drop=()):
     """Copies an MCAP log, adding ``delta`` N m to the fl /command at ``command_at_ns``.
 
-    ``attachments`` (name -> bytes) replaces attachments of those names.
+    ``attachments`` (name -> bytes) replaces attachments of those names; ``drop`` leaves
+    attachments out (a log as written before scenario logs).
     """
     with open(src, "rb") as f, open(dst, "wb") as out:
         reader = make_reader(f)
@@ -71,6 +68,8 @@ def _copy_log(src, dst, *, command_at_ns=None, delta=0.0, attachments=None):
         for record in reader.iter_metadata():
             writer.add_metadata(record.name, dict(record.metadata))
         for a in reader.iter_attachments():
+            if a.name in drop:
+                continue
             data = (attachments or {}).get(a.name, a.data)
             writer.add_attachment(a.create_time, a.log_time, a.name, a.media_type, data)
         writer.finish()
@@ -140,14 +139,8 @@ def test_scenario_that_does_not_match_the_logged_run_id_is_refused(tmp_path, cap
 
 
 def test_log_without_a_scenario_is_refused_in_one_line(tmp_path, capsys):
-    plant = make_plant("reference")
-    log_run(
-        tmp_path / "s.mcap",
-        plant,
-        create_controller("dynamic_arc", None),
-        make_trajectory("s"),
-        duration_s=0.3,
-    )
+    rc, printed = _run(capsys, tmp_path, "s-flat", ["duration_s=0.3", "plant=reference"])
+    _copy_log(printed["log"], tmp_path / "s.mcap", drop=("scenario.toml",))
     with pytest.raises(ConfigError, match="no scenario.toml attachment: the log predates"):
         verify_run(tmp_path / "s.mcap")
     rc, text = _verify(capsys, tmp_path / "s.mcap")
