@@ -14,7 +14,7 @@ from ssmr_mj.faults.base import (
     param,
     wheel_indices,
 )
-from ssmr_mj.robot.params import WHEELS
+from ssmr_mj.robot.params import WHEELS, RobotParams
 
 
 @dataclass(frozen=True)
@@ -38,7 +38,10 @@ class TorqueSaturation(Event):
     """The motor torque limit drops (an overheated driver, a current limit)."""
 
     kind: ClassVar[str] = "torque_saturation"
-    limit_nm: float = param(0.1, "motor torque limit, N m", gt=0.0, le=0.25)
+    # At most the motor's own limit (RobotParams.motor_torque_limit_nm, the one source).
+    limit_nm: float = param(
+        0.1, "motor torque limit, N m", gt=0.0, le=RobotParams().motor_torque_limit_nm
+    )
     wheel: str = param("all", "which wheel, or all", choices=WHEEL_OR_ALL)
     duration_s: float | None = param(None, "how long, s (none: to the end)", gt=0.0)
 

@@ -7,6 +7,7 @@ from typing import ClassVar
 
 from ssmr_mj.faults.base import Event, param
 from ssmr_mj.plants.base import Capability, FaultTarget
+from ssmr_mj.robot.params import bounds_of
 
 
 @dataclass(frozen=True)
@@ -16,9 +17,12 @@ class PayloadStep(Event):
     kind: ClassVar[str] = "payload_step"
     requires: ClassVar[frozenset[Capability]] = frozenset({Capability.PAYLOAD_MASS})
     field_requires: ClassVar[dict[str, Capability]] = {"offset_m": Capability.PAYLOAD_POSITION}
-    mass_kg: float = param(5.0, "payload mass after the step, kg", ge=0.0, le=18.0)
+    # The bounds are the robot's own payload bounds (RobotParams, the one source).
+    mass_kg: float = param(5.0, "payload mass after the step, kg", **bounds_of("payload_mass_kg"))
     offset_m: tuple[float, float, float] | None = param(
-        None, "payload position in the chassis frame after the step, m", ge=-0.5, le=0.5
+        None,
+        "payload position in the chassis frame after the step, m",
+        **bounds_of("payload_offset_m"),
     )
 
     def start(self, target: FaultTarget) -> None:

@@ -451,3 +451,13 @@ def reflected_inertia_range_kgm2() -> tuple[float, float]:
     low = RobotParams(**{name: pair[0] for name, pair in bounds.items()})
     high = RobotParams(**{name: pair[1] for name, pair in bounds.items()})
     return low.reflected_inertia_kgm2, high.reflected_inertia_kgm2
+
+
+def bounds_of(name: str) -> dict[str, float]:
+    """Returns the bounds (``ge``/``gt``/``le``/``lt``) of ``RobotParams`` field ``name``.
+
+    For fields that other tables bound the same way (a payload step's mass, a fault's torque
+    limit): they read them here instead of writing the numbers again.
+    """
+    meta = {f.name: f for f in param_fields()}[name].metadata
+    return {k: meta[k] for k in BOUND_KEYS if k in meta}
