@@ -18,10 +18,11 @@ from typing import Any
 
 from ssmr_mj.errors import ConfigError
 from ssmr_mj.log.mcap import open_log
+from ssmr_mj.log.scenario import SCENARIO_ATTACHMENT
 from ssmr_mj.paths import check_output_dir
 from ssmr_mj.plants.factory import PLANTS
 from ssmr_mj.run.registry import gain_presets
-from ssmr_mj.run.scenario_run import finite_or_none, run_and_report
+from ssmr_mj.run.scenario_run import run_and_report
 from ssmr_mj.scenario.core import (
     Scenario,
     apply_sets,
@@ -33,7 +34,7 @@ from ssmr_mj.scenario.core import (
 )
 from ssmr_mj.task.trajectories import TRAJECTORIES
 
-__all__ = ["FLAG_KEYS", "add_parser", "finite_or_none", "resolve_scenario", "run"]
+__all__ = ["FLAG_KEYS", "add_parser", "resolve_scenario", "run"]
 
 FLAG_KEYS = {
     "controller": "controller.name",
@@ -53,9 +54,6 @@ FLAG_KEYS = {
     "seed": "seed",
 }
 """Each ``ssmr run`` flag (its argparse ``dest``) -> the scenario key it overrides."""
-
-SCENARIO_ATTACHMENT = "scenario.toml"
-"""The attachment of a run's log that holds its resolved scenario."""
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:

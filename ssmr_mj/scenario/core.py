@@ -53,7 +53,7 @@ from ssmr_mj.errors import ConfigError
 from ssmr_mj.faults import Event, check_supported, event_from_dict, event_to_dict
 from ssmr_mj.paths import check_input_file
 from ssmr_mj.plants.reference import MAX_PHYSICS_TIMESTEP_S
-from ssmr_mj.robot.params import RobotParams, override_fields, uncertain_bounds
+from ssmr_mj.robot.params import RobotParams, bounds_of, override_fields, uncertain_bounds
 from ssmr_mj.run.registry import create_controller, get_controller_class
 from ssmr_mj.scenario.tomlio import (
     MAX_DEPTH,
@@ -485,16 +485,6 @@ def _check_gains(gains_type: type, values: Any, where: str) -> dict[str, Any]:
     return out
 
 
-_TYRE_FRICTION_BOUNDS = {
-    k: v
-    for k, v in {f.name: f for f in dataclasses.fields(RobotParams)}[
-        "tyre_friction"
-    ].metadata.items()
-    if k in ("ge", "gt", "le", "lt")
-}
-"""Bounds of a told friction f_k: those of ``RobotParams.tyre_friction``."""
-
-
 def _parse_controller(raw: Any) -> ControllerSpec:
     if not isinstance(raw, Mapping):
         raise ConfigError(f"controller: must be a table, got {_short(raw)}")
@@ -507,7 +497,7 @@ def _parse_controller(raw: Any) -> ControllerSpec:
     if assumed is not None:
         assumed = check_value(assumed, float, "controller.assumed_friction")
         # the same range as the true friction (robot.tyre_friction): one source, RobotParams
-        check_bounds(assumed, _TYRE_FRICTION_BOUNDS, "controller.assumed_friction")
+        check_bounds(assumed, bounds_of("tyre_friction"), "controller.assumed_friction")
     name = raw.get("name", "coordinated_arc")
     if not isinstance(name, str):
         raise ConfigError(f"controller.name: must be a string, got {_short(name)}")
