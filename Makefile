@@ -21,13 +21,16 @@ $(STAMP): pyproject.toml $(LOCK)
 	$(PY) -m pip check
 	touch $(STAMP)
 
-# Refresh on purpose (and say why in the commit): resolves pyproject.toml's ranges today in a
-# throw-away venv and writes every installed version, pip and setuptools included.
+# Refresh on purpose (and say why in the commit): resolves pyproject.toml's ranges in a
+# throw-away venv and writes every installed version, pip and setuptools included. The current
+# lock is kept as constraints, so adding a dependency pins only what it brings; `make lock
+# UPGRADE=1` drops them and takes today's releases of everything.
+LOCK_CONSTRAINTS := $(if $(UPGRADE),,$(if $(wildcard $(LOCK)),-c $(LOCK),))
 lock:
 	rm -rf $(LOCK_VENV)
 	$(PYTHON) -m venv $(LOCK_VENV)
-	$(LOCK_VENV)/bin/python -m pip install --quiet --upgrade pip setuptools
-	$(LOCK_VENV)/bin/python -m pip install --quiet '.[$(LOCK_EXTRAS)]'
+	$(LOCK_VENV)/bin/python -m pip install --quiet --upgrade $(LOCK_CONSTRAINTS) pip setuptools
+	$(LOCK_VENV)/bin/python -m pip install --quiet $(LOCK_CONSTRAINTS) '.[$(LOCK_EXTRAS)]'
 	{ echo "# Exact versions that make demo/test install. Made by 'make lock' on"; \
 	  echo "# $$($(LOCK_VENV)/bin/python -c 'import platform as p; print(p.python_implementation(), p.python_version(), p.system(), p.machine())')"; \
 	  echo "# from pyproject.toml with extras [$(LOCK_EXTRAS)]. Do not edit by hand."; \
