@@ -45,6 +45,7 @@ from ssmr_mj.log.mcap import RunLogger, run_metadata, yaw_quat_wxyz
 from ssmr_mj.log.mcap import encoding as _enc
 from ssmr_mj.log.mcap import schemas as _schemas
 from ssmr_mj.log.mcap.files import reserve_unique
+from ssmr_mj.log.names import SETTINGS_ATTACHMENT
 from ssmr_mj.plants.base import InitialState, Plant
 from ssmr_mj.plants.observation import Observation
 from ssmr_mj.plants.reference import ReferencePlant
@@ -65,8 +66,6 @@ period they cost ~45% of the closed loop (``bench/logging_overhead.py``), at eve
 DEFAULT_LOG_DIR = Path("logs")
 """Where ``ssmr run`` writes its logs unless told otherwise."""
 
-SETTINGS_ATTACHMENT = "run.json"
-"""Attachment: everything needed to run again (plant, robot, controller, trajectory...)."""
 MJCF_ATTACHMENT = "model.xml"
 """Attachment: the compiled scene as MJCF (``MjSpec.to_xml``; numbers rounded by MuJoCo)."""
 MJB_ATTACHMENT = "model.mjb"

@@ -19,6 +19,7 @@ import numpy as np
 
 from ssmr_mj.faults import event_to_dict
 from ssmr_mj.log.mcap import LogLevel
+from ssmr_mj.log.names import SCENARIO_ATTACHMENT
 from ssmr_mj.log.run import (
     DEFAULT_PLOT_EVERY,
     RunLog,
@@ -33,8 +34,6 @@ from ssmr_mj.scenario.core import Scenario
 if TYPE_CHECKING:  # scenario_run imports this module
     from ssmr_mj.run.scenario_run import BuiltRun, LoggerFactory
 
-SCENARIO_ATTACHMENT = "scenario.toml"
-"""Attachment: the resolved scenario (``Scenario.to_toml``; reads back to the same run id)."""
 
 EVENT_LOG_NAME = "scenario"
 """``name`` of the ``/events`` messages of scenario events."""

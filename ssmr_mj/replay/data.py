@@ -16,7 +16,7 @@ itself scored; ``/command`` (also exact) is what ``--verify`` replays.
 
 from __future__ import annotations
 
-import base64
+import binascii
 import json
 import os
 import warnings
@@ -28,9 +28,9 @@ from typing import Any
 import numpy as np
 
 from ssmr_mj.errors import ConfigError
-from ssmr_mj.log.mcap import LogFile, TruncatedLogWarning, open_log
-from ssmr_mj.log.mcap.errors import LogFileError, decoding
-from ssmr_mj.log.run import SETTINGS_ATTACHMENT
+from ssmr_mj.log.mcap.errors import LogFileError, TruncatedLogWarning, decoding
+from ssmr_mj.log.mcap.reader import LogFile, open_log
+from ssmr_mj.log.names import SETTINGS_ATTACHMENT
 from ssmr_mj.replay.fastread import read_topics
 from ssmr_mj.robot.params import RobotParams
 from ssmr_mj.task.metrics import derived_series
@@ -42,7 +42,9 @@ REPLAY_TOPIC = "/replay"
 
 def _columns(messages: list[dict[str, Any]]) -> dict[str, np.ndarray]:
     """Decodes ``/replay`` messages into the record's series (``ssmr_mj.task.record.split``)."""
-    raw = b"".join(base64.b64decode(m["f64le_base64"]) for m in messages)
+    # a2b_base64 is what base64.b64decode calls, without its per-call checks (12,600 calls for
+    # the figure-eight run)
+    raw = b"".join(map(binascii.a2b_base64, [m["f64le_base64"] for m in messages]))
     table = np.frombuffer(raw, dtype="<f8").astype(float)
     return split(table.reshape(len(messages), RECORD_WIDTH))
 

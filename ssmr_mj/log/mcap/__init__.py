@@ -1,38 +1,43 @@
 """MCAP run logs: writing (crash-safe, CRC-checked), reading into numpy, recovering killed runs.
 
 See ``docs/logging.md`` for the topics, schemas, units and metadata.
+
+The names below are imported on first use (PEP 562), so a reader (``ssmr replay``,
+``ssmr inspect``) that imports ``ssmr_mj.log.mcap.reader`` does not pay for the writer, which
+imports MuJoCo.
 """
 
-from ssmr_mj.log.mcap.errors import CorruptLogError, LogFileError, TruncatedLogWarning
-from ssmr_mj.log.mcap.reader import LogFile, TopicStats, open_log
-from ssmr_mj.log.mcap.recover import RecoveryReport, recover, recover_log
-from ssmr_mj.log.mcap.writer import (
-    LogLevel,
-    RunLogger,
-    Transform,
-    diverged_status,
-    environment_metadata,
-    run_metadata,
-    to_ns,
-    yaw_quat_wxyz,
-)
+from __future__ import annotations
 
-__all__ = [
-    "CorruptLogError",
-    "LogFile",
-    "LogFileError",
-    "LogLevel",
-    "RecoveryReport",
-    "RunLogger",
-    "TopicStats",
-    "Transform",
-    "TruncatedLogWarning",
-    "diverged_status",
-    "environment_metadata",
-    "open_log",
-    "recover",
-    "recover_log",
-    "run_metadata",
-    "to_ns",
-    "yaw_quat_wxyz",
-]
+import importlib
+from typing import Any
+
+_NAMES = {
+    "CorruptLogError": "errors",
+    "LogFileError": "errors",
+    "TruncatedLogWarning": "errors",
+    "LogFile": "reader",
+    "TopicStats": "reader",
+    "open_log": "reader",
+    "RecoveryReport": "recover",
+    "recover": "recover",
+    "recover_log": "recover",
+    "LogLevel": "writer",
+    "RunLogger": "writer",
+    "Transform": "writer",
+    "diverged_status": "writer",
+    "environment_metadata": "writer",
+    "run_metadata": "writer",
+    "to_ns": "writer",
+    "yaw_quat_wxyz": "writer",
+}
+"""Public name -> the submodule that defines it."""
+
+__all__ = sorted(_NAMES)
+
+
+def __getattr__(name: str) -> Any:
+    module = _NAMES.get(name)
+    if module is None:
+        raise AttributeError(f"module 'ssmr_mj.log.mcap' has no attribute {name!r}")
+    return getattr(importlib.import_module(f"ssmr_mj.log.mcap.{module}"), name)

@@ -1,0 +1,101 @@
+"""Metrics replay against simulating: whole processes, as a user runs them, in one run.
+
+``ssmr run --scenario figure8-flat`` simulates the figure-eight (125.7 s of simulated time on
+MuJoCo, logged) and ``ssmr replay LOG --metrics`` recomputes its metrics from the log; both are
+timed from process start to exit, interleaved (``--repeat`` rounds, each one simulation and
+``--replays`` replays), and the ratio is the median simulation over the median replay. The
+CPU time (user + system, from ``wait4``) is printed beside the wall time: on a shared machine
+the wall time of both grows with the neighbours' load, the CPU time much less.
+
+``--command`` runs another ``ssmr`` (a shell-split prefix, e.g. another checkout's), so one
+invocation per checkout gives before and after figures measured the same way.
+
+Run: ``.venv/bin/python bench/replay.py [--repeat 2] [--replays 5] [--scenario figure8-flat]``.
+Goal (issue 12): replay at least 50x faster than simulating.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import shlex
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+TARGET = 50.0
+"""Replay must be at least this many times faster than simulating (issue 12)."""
+
+
+def run_children(argv: list[str]) -> tuple[float, float, str]:
+    """Runs ``argv`` and returns (wall s, CPU s of that process tree, stdout)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    result = subprocess.run(argv, capture_output=True, text=True)
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if result.returncode != 0:
+        raise SystemExit(f"{shlex.join(argv)} failed ({result.returncode}): {result.stderr}")
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu, result.stdout
+
+
+def default_command() -> list[str]:
+    """Returns this venv's ``ssmr`` (the console script a user runs)."""
+    script = Path(sys.executable).with_name("ssmr")
+    return [str(script)] if script.exists() else [sys.executable, "-m", "ssmr_mj.cli"]
+
+
+def main() -> None:
+    """Prints the wall and CPU times of both, and the replay ratio."""
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--scenario", default="figure8-flat", help="scenario to simulate")
+    parser.add_argument("--repeat", type=int, default=2, help="simulations (default 2)")
+    parser.add_argument("--replays", type=int, default=5, help="replays per simulation (5)")
+    parser.add_argument("--command", default=None, help="the ssmr to run (default this venv's)")
+    args = parser.parse_args()
+    ssmr = shlex.split(args.command) if args.command else default_command()
+    sims: list[tuple[float, float]] = []
+    replays: list[tuple[float, float]] = []
+    loads = [os.getloadavg()[0]]
+    with tempfile.TemporaryDirectory() as tmp:
+        for round_index in range(args.repeat):
+            out = Path(tmp) / f"round{round_index}"
+            wall, cpu, _ = run_children(
+                [*ssmr, "run", "--scenario", args.scenario, "--out", str(out), "--json"]
+            )
+            sims.append((wall, cpu))
+            (log,) = out.glob("*.mcap")
+            for _ in range(args.replays):
+                wall, cpu, text = run_children([*ssmr, "replay", str(log), "--metrics"])
+                assert "equal (bit for bit)" in text, text
+                replays.append((wall, cpu))
+            loads.append(os.getloadavg()[0])
+    sim_wall = statistics.median(w for w, _ in sims)
+    sim_cpu = statistics.median(c for _, c in sims)
+    rep_wall = statistics.median(w for w, _ in replays)
+    rep_cpu = statistics.median(c for _, c in replays)
+    print(f"command: {shlex.join(ssmr)}")
+    print(
+        f"simulate {args.scenario}: wall {sim_wall:.2f} s, CPU {sim_cpu:.2f} s"
+        f" (median of {len(sims)})"
+    )
+    print(
+        f"replay --metrics: wall {rep_wall:.3f} s, CPU {rep_cpu:.3f} s (median of {len(replays)})"
+    )
+    print(
+        f"machine load (1-min average) during the run: {min(loads):.1f}-{max(loads):.1f}"
+        f" on {os.cpu_count()} CPUs"
+    )
+    ratio = sim_wall / rep_wall
+    print(f"ratio replay_cpu_speedup {sim_cpu / rep_cpu:.1f} (CPU time, for reference)")
+    verdict = "met" if ratio >= TARGET else "NOT met"
+    print(f"ratio replay_speedup {ratio:.1f} target >={TARGET:g} {verdict}")
+
+
+if __name__ == "__main__":
+    main()
