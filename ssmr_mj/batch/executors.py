@@ -94,6 +94,13 @@ class RayExecutor(concurrent.futures.Executor):
                 raise ConfigError(f"--address {address}: cannot connect to Ray ({error})") from None
         self._remote: dict[Callable[..., Any], Any] = {}
         self._refs: list[Any] = []
+        self._workers = workers
+
+    @property
+    def capacity(self) -> int:
+        """Returns how many tasks run at once: the cluster's CPUs (one per task)."""
+        cpus = self._ray.cluster_resources().get("CPU")
+        return max(1, int(cpus)) if cpus else max(1, self._workers or 1)
 
     def submit(
         self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any
@@ -105,7 +112,14 @@ class RayExecutor(concurrent.futures.Executor):
             self._remote[fn] = remote
         ref = remote.remote(*args, **kwargs)
         self._refs.append(ref)
-        return ref.future()
+        future = ref.future()
+        # Forget finished tasks: the driver never holds more refs than tasks in flight.
+        future.add_done_callback(lambda _, ref=ref: self._forget(ref))
+        return future
+
+    def _forget(self, ref: Any) -> None:
+        with contextlib.suppress(ValueError):  # already cleared by shutdown()
+            self._refs.remove(ref)
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
         """Disconnects (and stops the cluster if this executor started it).

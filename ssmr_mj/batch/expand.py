@@ -8,8 +8,8 @@ nothing depends on the process, so the same batch file always gives the same run
 from __future__ import annotations
 
 import copy
-import itertools
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -73,6 +73,125 @@ def count_runs(batch: BatchSpec) -> tuple[int, str]:
     return scenarios * controllers * points * draws, how
 
 
+class BatchPlan:
+    """Every run of a batch by its index in the full product, built one at a time.
+
+    Index ``k`` counts scenarios, then controllers, then the sweep grid (its last key fastest),
+    then the draws, the table's order. ``task(k)`` builds and validates run ``k``; ``labels(k)``
+    gives its table labels without building it. Nothing per run is kept, so a batch of any size
+    costs the same memory to plan (the engine keeps only the ids).
+
+    Args:
+        batch: the parsed batch file.
+
+    Raises:
+        ConfigError: more than ``MAX_RUNS`` runs (counted before anything is read), or a
+            scenario file that cannot be read.
+    """
+
+    def __init__(self, batch: BatchSpec) -> None:
+        count, how = count_runs(batch)
+        if count > MAX_RUNS:
+            raise ConfigError(
+                f"{batch.source}: {count} runs ({how}); at most {MAX_RUNS} per batch: "
+                "split it into smaller batches"
+            )
+        self.batch = batch
+        self.count = count
+        self._keys = list(batch.sweep)
+        self._values = [batch.sweep[k] for k in self._keys]
+        self._points = math.prod(len(v) for v in self._values)
+        mc = batch.monte_carlo
+        self._draws = 1 if mc is None else mc.draws
+        self._bases = []
+        for path in batch.scenarios:
+            base = read_toml(path)
+            own = base.get("controller", {}) if isinstance(base.get("controller"), dict) else {}
+            controllers = batch.controllers or (str(own.get("name", "coordinated_arc")),)
+            self._bases.append((path, base, own, controllers))
+        self._per_scenario = max(1, len(batch.controllers)) * self._points * self._draws
+
+    def _parts(self, index: int) -> tuple[int, str, tuple[Any, ...], int | None]:
+        """Returns (scenario position, controller, sweep point, draw or None) of ``index``."""
+        scenario, rest = divmod(index, self._per_scenario)
+        controllers = self._bases[scenario][3]
+        controller, rest = divmod(rest, self._points * self._draws)
+        point_index, draw = divmod(rest, self._draws)
+        point = []
+        for values in reversed(self._values):  # the last key varies fastest
+            point_index, position = divmod(point_index, len(values))
+            point.append(values[position])
+        return (
+            scenario,
+            controllers[controller],
+            tuple(reversed(point)),
+            None if self.batch.monte_carlo is None else draw,
+        )
+
+    def _draw(self, draw: int) -> dict[str, float]:
+        mc = self.batch.monte_carlo
+        assert mc is not None
+        return monte_carlo_draw(mc.seed, draw, mc.ranges)
+
+    def labels(self, index: int) -> dict[str, Any]:
+        """Returns the table labels of run ``index`` (scenario, controller, sweep, draw)."""
+        scenario, controller, point, draw = self._parts(index)
+        labels: dict[str, Any] = {"scenario": self._bases[scenario][0].stem}
+        labels["controller"] = controller
+        labels.update(zip(self._keys, point, strict=True))
+        if draw is not None:
+            labels["draw"] = draw
+            labels.update(self._draw(draw))
+        return labels
+
+    def task(self, index: int) -> RunTask:
+        """Builds and validates run ``index``.
+
+        Raises:
+            ConfigError: its scenario is invalid (the message names the batch file, the run
+                and the key path).
+        """
+        batch = self.batch
+        position, controller, point, draw = self._parts(index)
+        path, base, own, _ = self._bases[position]
+        raw = copy.deepcopy(base)
+        labels: dict[str, Any] = {"scenario": path.stem, "controller": controller}
+        where = f"run {path.stem}/{controller}"
+        try:
+            _set_controller(raw, controller, batch.gains.get(controller), own)
+            for key, value in batch.sets.items():
+                set_key_path(raw, key, copy.deepcopy(value))
+            for key, value in zip(self._keys, point, strict=True):
+                set_key_path(raw, key, copy.deepcopy(value))
+                labels[key] = value
+            if draw is not None:
+                labels["draw"] = draw
+                for key, value in self._draw(draw).items():
+                    set_key_path(raw, key, value)
+                    labels[key] = value
+        except ConfigError as error:
+            raise ConfigError(f"{batch.source}: {where}: {error}") from None
+        suffix = ", ".join(
+            f"{k}={v}" for k, v in labels.items() if k not in ("scenario", "controller")
+        )
+        source = f"{batch.source} ({where}{': ' + suffix if suffix else ''})"
+        scenario = scenario_from_dict(raw, source=source, name=path.stem)
+        return RunTask(run_id=scenario.run_id(), scenario=scenario, labels=labels)
+
+    def tasks(self) -> Iterator[tuple[int, RunTask]]:
+        """Yields (index, task) of every run in table order, duplicates (same id) left out.
+
+        Raises:
+            ConfigError: a run's scenario is invalid.
+        """
+        seen: set[str] = set()
+        for index in range(self.count):
+            task = self.task(index)
+            if task.run_id not in seen:
+                seen.add(task.run_id)
+                yield index, task
+
+
 def expand_batch(batch: BatchSpec) -> list[RunTask]:
     """Returns every run of the batch, in a fixed order, with duplicates (same id) removed.
 
@@ -81,54 +200,7 @@ def expand_batch(batch: BatchSpec) -> list[RunTask]:
             is built), or a run's scenario is invalid (the message names the batch file, the
             run and the key path).
     """
-    count, how = count_runs(batch)
-    if count > MAX_RUNS:
-        raise ConfigError(
-            f"{batch.source}: {count} runs ({how}); at most {MAX_RUNS} per batch: "
-            "split it into smaller batches"
-        )
-    keys = list(batch.sweep)
-    grid = list(itertools.product(*(batch.sweep[k] for k in keys)))
-    mc = batch.monte_carlo
-    draws = [None] if mc is None else list(range(mc.draws))
-    base_raws = [(path, read_toml(path)) for path in batch.scenarios]
-    draw_values = {k: monte_carlo_draw(mc.seed, k, mc.ranges) for k in draws if mc is not None}
-    tasks: list[RunTask] = []
-    seen: set[str] = set()
-    for path, base in base_raws:
-        own = base.get("controller", {}) if isinstance(base.get("controller"), dict) else {}
-        controllers = batch.controllers or (str(own.get("name", "coordinated_arc")),)
-        for controller in controllers:
-            for point in grid:
-                for draw in draws:
-                    raw = copy.deepcopy(base)
-                    labels: dict[str, Any] = {"scenario": path.stem, "controller": controller}
-                    where = f"run {path.stem}/{controller}"
-                    try:
-                        _set_controller(raw, controller, batch.gains.get(controller), own)
-                        for key, value in batch.sets.items():
-                            set_key_path(raw, key, copy.deepcopy(value))
-                        for key, value in zip(keys, point, strict=True):
-                            set_key_path(raw, key, copy.deepcopy(value))
-                            labels[key] = value
-                        if draw is not None:
-                            labels["draw"] = draw
-                            for key, value in draw_values[draw].items():
-                                set_key_path(raw, key, value)
-                                labels[key] = value
-                    except ConfigError as error:
-                        raise ConfigError(f"{batch.source}: {where}: {error}") from None
-                    suffix = ", ".join(
-                        f"{k}={v}" for k, v in labels.items() if k not in ("scenario", "controller")
-                    )
-                    source = f"{batch.source} ({where}{': ' + suffix if suffix else ''})"
-                    scenario = scenario_from_dict(raw, source=source, name=path.stem)
-                    run_id = scenario.run_id()
-                    if run_id in seen:
-                        continue
-                    seen.add(run_id)
-                    tasks.append(RunTask(run_id=run_id, scenario=scenario, labels=labels))
-    return tasks
+    return [task for _, task in BatchPlan(batch).tasks()]
 
 
 def _set_controller(

@@ -7,6 +7,8 @@
 - a folder holding another batch: its manifest names another batch or another version of the
   batch file (SHA-256), or cannot be read, unless ``force``;
 - run records of an earlier batch, unless ``resume`` or ``force``;
+- run records made by other code (``ssmr_mj.batch.identity``: the manifest's
+  ``code_sha256``), unless ``force``: a resume would mix their results with this code's;
 - a non-empty folder that is not a batch's (no manifest), unless ``force``.
 
 ``claim_out_dir`` then creates the folder and takes its lock: ``fcntl.flock`` on
@@ -27,6 +29,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from ssmr_mj.batch.identity import code_identity
 from ssmr_mj.batch.spec import BatchSpec
 from ssmr_mj.errors import ConfigError, SsmrError
 from ssmr_mj.paths import check_output_dir
@@ -136,6 +139,25 @@ def _check_same_batch(out: Path, manifest: dict[str, Any], batch: BatchSpec) -> 
     )
 
 
+def _check_same_code(out: Path, manifest: dict[str, Any]) -> None:
+    theirs = manifest.get("code_sha256")
+    ours = code_identity()
+    if theirs == ours["sha256"]:
+        return
+    if theirs is None:
+        what = "by a version of ssmr-mj that did not record its code"
+    else:
+        code = manifest.get("code") or {}
+        versions = ", ".join(f"{k} {v}" for k, v in sorted(code.items()) if isinstance(v, str))
+        what = f"by other code (code sha256 {str(theirs)[:12]}: {versions or 'unknown'})"
+    now = ", ".join(f"{k} {v}" for k, v in sorted(ours.items()) if k != "sha256")
+    raise ConfigError(
+        f"--out {out}: holds runs made {what}, not by this code (code sha256 "
+        f"{ours['sha256'][:12]}: {now}); their results would mix with this code's: use "
+        "another --out, or --force to rerun every run there"
+    )
+
+
 def check_out_dir(
     out: Path, batch: BatchSpec, *, resume: bool, force: bool, check_lock: bool = True
 ) -> None:
@@ -163,12 +185,14 @@ def check_out_dir(
     if manifest is not None:
         _check_same_batch(out, manifest, batch)
     runs = out / "runs"
-    records = sorted(runs.glob("*.json")) if runs.is_dir() else []
+    records = list(runs.glob("*.json")) if runs.is_dir() else []
     if records and not resume:
         raise ConfigError(
             f"--out {out}: holds {len(records)} run records of an earlier batch; "
             "--resume continues it, --force reruns every run"
         )
+    if records and manifest is not None:
+        _check_same_code(out, manifest)
     if manifest is None and not records:
         try:
             entries = [p.name for p in out.iterdir() if p.name != LOCK_NAME]

@@ -4,20 +4,24 @@ Every file is written atomically (``<name>.part``, then a rename), so a killed b
 either the previous version or the new one, never half a file. The table holds only what the
 runs compute (no wall-clock times), so the same batch gives the same table byte for byte on
 every backend and after ``--resume``.
+
+Everything is written row by row from an iterator of runs (``ResultTables``, ``PlotValues``,
+``write_manifest``'s ``runs``): no table is held in memory, and the time is linear in runs.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
-import io
 import json
 import math
 import os
-from collections.abc import Sequence
+from array import array
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from ssmr_mj.run.scenario_run import STATUS_COMPLETED, write_text_atomic
+from ssmr_mj.run.scenario_run import STATUS_COMPLETED, atomic_file
 from ssmr_mj.task.metrics import METRIC_UNITS, PAPER_METRIC_KEYS
 
 PLOT_METRICS = ("e_pos_rms", "e_x_rms", "e_y_rms", "e_r_rms")
@@ -29,7 +33,7 @@ MARKDOWN_METRICS = (*PAPER_METRIC_KEYS, "e_pos_rms", "e_pos_max")
 _FIXED_COLUMNS = ("run_id", "scenario", "controller", "plant")
 
 
-def label_columns(labels: Sequence[dict[str, Any]]) -> list[str]:
+def label_columns(labels: Iterable[dict[str, Any]]) -> list[str]:
     """Returns the sweep / Monte Carlo columns in first-seen order."""
     out: list[str] = []
     for row in labels:
@@ -39,7 +43,7 @@ def label_columns(labels: Sequence[dict[str, Any]]) -> list[str]:
     return out
 
 
-def metric_columns(records: Sequence[dict[str, Any]]) -> list[str]:
+def metric_columns(records: Iterable[dict[str, Any]]) -> list[str]:
     """Returns every metric name present, in ``METRIC_UNITS`` order, extras sorted after."""
     present = {k for r in records for k in (r.get("metrics") or {})}
     known = [k for k in METRIC_UNITS if k in present]
@@ -56,38 +60,33 @@ def _cell(value: Any) -> str:
     return json.dumps(value)
 
 
-def table_rows(
-    records: Sequence[dict[str, Any]], labels: Sequence[dict[str, Any]]
-) -> tuple[list[str], list[list[str]]]:
-    """Returns the header and the rows (strings) of the results table, one row per run."""
-    extra = label_columns(labels)
-    metrics = metric_columns(records)
-    header = [*_FIXED_COLUMNS, *extra, "status", "reason", "final_time_s", *metrics]
-    rows = []
-    for record, label in zip(records, labels, strict=True):
-        values = {
-            "run_id": record.get("run_id"),
-            "scenario": label.get("scenario"),
-            "controller": label.get("controller"),
-            "plant": record.get("plant"),
-            **{k: label.get(k) for k in extra},
-            "status": record.get("status"),
-            "reason": record.get("reason", ""),
-            "final_time_s": record.get("final_time_s"),
-        }
-        m = record.get("metrics") or {}
-        rows.append([_cell(values[h]) if h in values else _cell(m.get(h)) for h in header])
-    return header, rows
+def _row_values(
+    record: dict[str, Any], label: dict[str, Any], extra: Sequence[str]
+) -> dict[str, Any]:
+    return {
+        "run_id": record.get("run_id"),
+        "scenario": label.get("scenario"),
+        "controller": label.get("controller"),
+        "plant": record.get("plant"),
+        **{k: label.get(k) for k in extra},
+        "status": record.get("status"),
+        "reason": record.get("reason", ""),
+        "final_time_s": record.get("final_time_s"),
+    }
 
 
-def write_csv(path: Path, records: Sequence[dict], labels: Sequence[dict]) -> None:
-    """Writes the results table as CSV (floats with ``repr``: bit-exact)."""
-    header, rows = table_rows(records, labels)
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(header)
-    writer.writerows(rows)
-    write_text_atomic(path, buffer.getvalue())
+def csv_header(extra: Sequence[str], metrics: Sequence[str]) -> list[str]:
+    """Returns the CSV header: the fixed columns, the label columns, the outcome, the metrics."""
+    return [*_FIXED_COLUMNS, *extra, "status", "reason", "final_time_s", *metrics]
+
+
+def csv_row(
+    header: Sequence[str], extra: Sequence[str], record: dict[str, Any], label: dict[str, Any]
+) -> list[str]:
+    """Returns one run's CSV cells under ``header`` (floats with ``repr``: bit-exact)."""
+    values = _row_values(record, label, extra)
+    m = record.get("metrics") or {}
+    return [_cell(values[h]) if h in values else _cell(m.get(h)) for h in header]
 
 
 def _fmt(value: Any) -> str:
@@ -98,44 +97,121 @@ def _fmt(value: Any) -> str:
     return str(value).replace("|", "\\|")
 
 
-def write_markdown(
-    path: Path, records: Sequence[dict], labels: Sequence[dict], *, title: str
-) -> None:
-    """Writes the results table as Markdown: one row per run, the paper's metrics, status."""
-    extra = label_columns(labels)
-    metrics = [k for k in MARKDOWN_METRICS if k in metric_columns(records)]
-    units = [f"{k} ({METRIC_UNITS.get(k, '')})" for k in metrics]
-    header = ["scenario", "controller", "plant", *extra, "status", *units, "run_id"]
-    lines = [f"# {title}", "", "| " + " | ".join(header) + " |"]
-    lines.append("|" + "---|" * len(header))
-    for record, label in zip(records, labels, strict=True):
+class ResultTables:
+    """Writes ``results.csv`` and ``results.md`` one run at a time, in table order.
+
+    A context manager: the files appear (atomically) when the block ends without an error.
+
+    Args:
+        csv_path: the CSV table (every metric, floats with ``repr``: bit-exact).
+        markdown_path: the Markdown table (the paper's metrics and e_pos, 3 digits).
+        title: the Markdown heading.
+        extra: the sweep / Monte Carlo label columns (``label_columns``).
+        metrics: every metric column (``metric_columns`` over all the records).
+    """
+
+    def __init__(
+        self,
+        csv_path: Path,
+        markdown_path: Path,
+        *,
+        title: str,
+        extra: Sequence[str],
+        metrics: Sequence[str],
+    ) -> None:
+        self._paths = (csv_path, markdown_path)
+        self._title = title
+        self._extra = list(extra)
+        self._header = csv_header(extra, metrics)
+        self._md_metrics = [k for k in MARKDOWN_METRICS if k in metrics]
+        self._counts: dict[str, int] = {}
+        self._stack = contextlib.ExitStack()
+
+    def __enter__(self) -> ResultTables:
+        """Opens both files (as ``.part``) and writes their headers."""
+        csv_file = self._stack.enter_context(atomic_file(self._paths[0]))
+        self._md = self._stack.enter_context(atomic_file(self._paths[1]))
+        self._csv = csv.writer(csv_file, lineterminator="\n")
+        self._csv.writerow(self._header)
+        units = [f"{k} ({METRIC_UNITS.get(k, '')})" for k in self._md_metrics]
+        header = ["scenario", "controller", "plant", *self._extra, "status", *units, "run_id"]
+        self._md.write(f"# {self._title}\n\n| " + " | ".join(header) + " |\n")
+        self._md.write("|" + "---|" * len(header) + "\n")
+        return self
+
+    def add(self, record: dict[str, Any], label: dict[str, Any]) -> None:
+        """Writes one run's row to both tables."""
+        self._csv.writerow(csv_row(self._header, self._extra, record, label))
         m = record.get("metrics") or {}
         status = record.get("status", "")
+        self._counts[record.get("status", "?")] = self._counts.get(record.get("status", "?"), 0) + 1
         if status != STATUS_COMPLETED and record.get("reason"):
             status = f"{status}: {record['reason'][:80]}"
         cells = [
             label.get("scenario"),
             label.get("controller"),
             record.get("plant", ""),
-            *(label.get(k) for k in extra),
+            *(label.get(k) for k in self._extra),
             status,
-            *(m.get(k) for k in metrics),
+            *(m.get(k) for k in self._md_metrics),
             f"`{record.get('run_id')}`",
         ]
-        lines.append("| " + " | ".join(_fmt(c) for c in cells) + " |")
-    counts: dict[str, int] = {}
-    for record in records:
-        counts[record.get("status", "?")] = counts.get(record.get("status", "?"), 0) + 1
-    lines += ["", "Runs: " + ", ".join(f"{n} {s}" for s, n in sorted(counts.items())), ""]
-    write_text_atomic(path, "\n".join(lines))
+        self._md.write("| " + " | ".join(_fmt(c) for c in cells) + " |\n")
+
+    def __exit__(self, *exc: object) -> bool | None:
+        """Ends the Markdown table with the counts and puts both files in place."""
+        if exc[0] is None:
+            counts = ", ".join(f"{n} {s}" for s, n in sorted(self._counts.items()))
+            self._md.write(f"\nRuns: {counts}\n")
+        return self._stack.__exit__(*exc)
 
 
-def write_manifest(path: Path, manifest: dict[str, Any]) -> None:
-    """Writes the manifest JSON atomically."""
-    write_text_atomic(path, json.dumps(manifest, indent=1, allow_nan=False) + "\n")
+def write_manifest(
+    path: Path, manifest: dict[str, Any], runs: Iterable[dict[str, Any]] | None = None
+) -> None:
+    """Writes the manifest JSON atomically; ``runs`` (one entry per run) streamed as its last key.
+
+    Without ``runs`` the manifest's own ``runs`` (if any) is written as it is.
+    """
+    with atomic_file(path) as handle:
+        if runs is None:
+            handle.write(json.dumps(manifest, indent=1, allow_nan=False) + "\n")
+            return
+        head = {k: v for k, v in manifest.items() if k != "runs"}
+        text = json.dumps(head, indent=1, allow_nan=False)
+        handle.write(text[:-1].rstrip() + (",\n" if head else "") + ' "runs": [')
+        for index, entry in enumerate(runs):
+            handle.write(("\n  " if index == 0 else ",\n  ") + json.dumps(entry, allow_nan=False))
+        handle.write("\n ]\n}\n")
 
 
-def write_plots(out_dir: Path, records: Sequence[dict], labels: Sequence[dict]) -> list[Path]:
+class PlotValues:
+    """The values the summary plots need, gathered one run at a time.
+
+    Per (scenario, controller), in first-seen order, each metric of ``PLOT_METRICS`` of the
+    completed runs (positive values only: the axes are logarithmic), in table order. Eight
+    bytes a value: the only thing a batch keeps per run while it writes its outputs.
+    """
+
+    def __init__(self) -> None:
+        self.groups: dict[tuple[str, str], dict[str, array]] = {}
+
+    def add(self, record: dict[str, Any], label: dict[str, Any]) -> None:
+        """Takes one run's values if it completed."""
+        if record.get("status") != STATUS_COMPLETED:
+            return
+        key = (label["scenario"], label["controller"])
+        group = self.groups.get(key)
+        if group is None:
+            group = self.groups[key] = {m: array("d") for m in PLOT_METRICS}
+        metrics = record.get("metrics") or {}
+        for metric in PLOT_METRICS:
+            value = metrics.get(metric)
+            if value is not None and value > 0:
+                group[metric].append(value)
+
+
+def write_plots(out_dir: Path, values: PlotValues) -> list[Path]:
     """Writes one figure per metric of ``PLOT_METRICS``; returns the files.
 
     Each shows the metric's distribution per scenario and controller: the runs as points, and
@@ -147,15 +223,10 @@ def write_plots(out_dir: Path, records: Sequence[dict], labels: Sequence[dict]) 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    done = [
-        (r, lab)
-        for r, lab in zip(records, labels, strict=True)
-        if r.get("status") == STATUS_COMPLETED
-    ]
-    scenarios = list(dict.fromkeys(lab["scenario"] for _, lab in done))
-    controllers = list(dict.fromkeys(lab["controller"] for _, lab in done))
+    scenarios = list(dict.fromkeys(scenario for scenario, _ in values.groups))
+    controllers = list(dict.fromkeys(controller for _, controller in values.groups))
     files: list[Path] = []
-    if not done:
+    if not values.groups:
         return files
     out_dir.mkdir(parents=True, exist_ok=True)
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
@@ -166,29 +237,25 @@ def write_plots(out_dir: Path, records: Sequence[dict], labels: Sequence[dict]) 
         drawn = False
         for ci, controller in enumerate(controllers):
             for si, scenario in enumerate(scenarios):
-                values = [
-                    r["metrics"].get(metric)
-                    for r, lab in done
-                    if lab["scenario"] == scenario and lab["controller"] == controller
-                ]
-                values = [v for v in values if v is not None and v > 0]
-                if not values:
+                group = values.groups.get((scenario, controller))
+                points = list(group[metric]) if group is not None else []
+                if not points:
                     continue
                 x = si + (ci - (len(controllers) - 1) / 2) * width
                 colour = colours[ci % len(colours)]
-                if len(values) >= 3:
+                if len(points) >= 3:
                     ax.boxplot(
-                        values,
+                        points,
                         positions=[x],
                         widths=width * 0.8,
                         showfliers=False,
                         medianprops={"color": colour},
                     )
                 # deterministic jitter so overlapping points stay visible
-                offsets = [((k * 0.618) % 1.0 - 0.5) * width * 0.6 for k in range(len(values))]
+                offsets = [((k * 0.618) % 1.0 - 0.5) * width * 0.6 for k in range(len(points))]
                 ax.scatter(
                     [x + o for o in offsets],
-                    values,
+                    points,
                     s=14,
                     color=colour,
                     alpha=0.8,

@@ -9,6 +9,7 @@ from __future__ import annotations
 import traceback
 from typing import Any
 
+from ssmr_mj.batch.identity import code_sha256
 from ssmr_mj.log.run import DEFAULT_PLOT_EVERY
 from ssmr_mj.log.scenario import scenario_logger
 from ssmr_mj.run.registry import allow_import
@@ -31,10 +32,19 @@ def run_task(payload: dict[str, Any]) -> dict[str, Any]:
     Args:
         payload: ``RunTask.payload()``: ``run_id`` and ``scenario`` (its TOML tables), plus
             optional ``log_path`` (str), ``log_rate`` (plotting channels every this many
-            control periods) and ``allowed_imports`` (``module:Class`` paths).
+            control periods), ``allowed_imports`` (``module:Class`` paths) and
+            ``code_sha256`` (the driver's ``ssmr_mj.batch.identity.code_sha256``).
     """
     run_id = payload["run_id"]
     try:
+        driver_code = payload.get("code_sha256")
+        if driver_code is not None and driver_code != code_sha256():
+            # Another ssmr-mj (or MuJoCo, numpy) than the driver's, e.g. on a Ray node: the
+            # same scenario could give other results, which must not be filed under its id.
+            raise RuntimeError(
+                f"code mismatch on the worker (code sha256 {code_sha256()[:12]}, the "
+                f"driver's {str(driver_code)[:12]}): install the same ssmr-mj everywhere"
+            )
         for target in payload.get("allowed_imports", ()):
             allow_import(target)  # the driver's user allowed these on its command line
         scenario = scenario_from_dict(payload["scenario"], source=f"run {run_id}")

@@ -118,7 +118,7 @@ def _run(args: argparse.Namespace) -> int:
     )
     counts = ", ".join(f"{n} {s}" for s, n in sorted(report.counts.items()))
     print(
-        f"batch {batch.name}: {len(report.tasks)} runs ({counts}); ran {len(report.ran)}, "
+        f"batch {batch.name}: {report.n_runs} runs ({counts}); ran {len(report.ran)}, "
         f"skipped {len(report.skipped)} in {report.wall_s:.1f} s"
     )
     for name in ("manifest", "csv", "markdown"):
@@ -128,7 +128,7 @@ def _run(args: argparse.Namespace) -> int:
     bad = sum(n for status, n in report.counts.items() if status != STATUS_COMPLETED)
     if bad:
         print(
-            f"ssmr batch: {bad} of {len(report.tasks)} runs failed or diverged "
+            f"ssmr batch: {bad} of {report.n_runs} runs failed or diverged "
             f"(reasons in {report.files['markdown']})",
             file=sys.stderr,
         )

@@ -40,13 +40,27 @@ REPLAY_TOPIC = "/replay"
 """The bit-exact per-period channel the arrays come from."""
 
 
-def _columns(messages: list[dict[str, Any]]) -> dict[str, np.ndarray]:
-    """Decodes ``/replay`` messages into the record's series (``ssmr_mj.task.record.split``)."""
-    # a2b_base64 is what base64.b64decode calls, without its per-call checks (12,600 calls for
-    # the figure-eight run)
-    raw = b"".join(map(binascii.a2b_base64, [m["f64le_base64"] for m in messages]))
+REPLAY_PREFIX = b'{"f64le_base64":"'
+REPLAY_SUFFIX = b'"}'
+"""What ``ssmr_mj.log.run`` writes around each ``/replay`` row's base64 text."""
+
+
+def _columns(bodies: list[bytes]) -> dict[str, np.ndarray]:
+    """Decodes ``/replay`` bodies into the record's series (``ssmr_mj.task.record.split``).
+
+    The writer's own layout is cut out without a JSON parse (the base64 alphabet needs no
+    escapes); any other JSON body with the same field is parsed.
+    """
+    start, end = len(REPLAY_PREFIX), -len(REPLAY_SUFFIX)
+    if all(b.startswith(REPLAY_PREFIX) and b.endswith(REPLAY_SUFFIX) for b in bodies):
+        texts: list[Any] = [b[start:end] for b in bodies]
+    else:
+        texts = [json.loads(b)["f64le_base64"] for b in bodies]
+    # a2b_base64 is what base64.b64decode calls, without its per-call checks (12,600 calls
+    # for the figure-eight run)
+    raw = b"".join(map(binascii.a2b_base64, texts))
     table = np.frombuffer(raw, dtype="<f8").astype(float)
-    return split(table.reshape(len(messages), RECORD_WIDTH))
+    return split(table.reshape(len(bodies), RECORD_WIDTH))
 
 
 @dataclass
@@ -143,7 +157,7 @@ def load_run(path: str | os.PathLike[str]) -> RunData:
         CorruptLogError: the file is damaged, or its content does not decode.
     """
     path = Path(path)
-    read = read_topics(path, (REPLAY_TOPIC, "/metrics"))
+    read = read_topics(path, (REPLAY_TOPIC, "/metrics"), undecoded=(REPLAY_TOPIC,))
     if REPLAY_TOPIC not in read.topics:
         raise LogFileError(f"{path}: not a run log of ssmr_mj.log.run (no {REPLAY_TOPIC})")
     topics = read.topics

@@ -40,7 +40,8 @@ class TopicData:
 
     Attributes:
         t_ns: (n,) log times, ns, ascending.
-        messages: the n decoded JSON messages.
+        messages: the n decoded JSON messages (their bodies as bytes for a topic read
+            ``undecoded``).
     """
 
     t_ns: np.ndarray
@@ -90,9 +91,12 @@ def _joined(buffer: bytes, offsets: np.ndarray, channel_id: int, times: np.ndarr
     return [buffer[s:e] for s, e in zip(starts, ends.tolist(), strict=True)]
 
 
-def _decode(times: list[int], bodies: list[bytes]) -> TopicData:
+def _decode(times: list[int], bodies: list[bytes], parse: bool = True) -> TopicData:
     t_ns = np.array(times, dtype=np.int64)
-    messages = json.loads(b"[" + b",".join(bodies) + b"]") if bodies else []
+    if not parse:
+        messages: list[Any] = bodies
+    else:
+        messages = json.loads(b"[" + b",".join(bodies) + b"]") if bodies else []
     if t_ns.size > 1 and np.any(np.diff(t_ns) < 0):
         order = np.argsort(t_ns, kind="stable")
         t_ns = t_ns[order]
@@ -100,7 +104,9 @@ def _decode(times: list[int], bodies: list[bytes]) -> TopicData:
     return TopicData(t_ns, messages)
 
 
-def _read_indexed(path: Path, topics: set[str]) -> dict[str, TopicData] | None:
+def _read_indexed(
+    path: Path, topics: set[str], undecoded: set[str]
+) -> dict[str, TopicData] | None:
     handle, size = open_for_reading(path)
     with handle:
         summary = make_reader(handle).get_summary()
@@ -134,10 +140,15 @@ def _read_indexed(path: Path, topics: set[str]) -> dict[str, TopicData] | None:
                 where = pairs[:, 1].astype(np.int64)
                 times[cid] += pairs[:, 0].tolist()
                 bodies[cid] += _joined(buffer, where, cid, pairs[:, 0])
-    return {wanted[cid]: _decode(times[cid], bodies[cid]) for cid in wanted}
+    return {
+        topic: _decode(times[cid], bodies[cid], topic not in undecoded)
+        for cid, topic in wanted.items()
+    }
 
 
-def _read_stream(path: Path, topics: set[str]) -> tuple[dict[str, TopicData], str]:
+def _read_stream(
+    path: Path, topics: set[str], undecoded: set[str]
+) -> tuple[dict[str, TopicData], str]:
     records = IntactRecords(path)
     channels: dict[int, str] = {}
     times: dict[str, list[int]] = {}
@@ -150,11 +161,13 @@ def _read_stream(path: Path, topics: set[str]) -> tuple[dict[str, TopicData], st
             if topic in topics:
                 times.setdefault(topic, []).append(record.log_time)
                 bodies.setdefault(topic, []).append(record.data)
-    out = {topic: _decode(times[topic], bodies[topic]) for topic in times}
+    out = {topic: _decode(times[topic], bodies[topic], topic not in undecoded) for topic in times}
     return out, records.stop_reason or "no footer"
 
 
-def read_topics(path: str | os.PathLike[str], topics: Iterable[str]) -> TopicsRead:
+def read_topics(
+    path: str | os.PathLike[str], topics: Iterable[str], *, undecoded: Iterable[str] = ()
+) -> TopicsRead:
     """Reads and decodes every message of ``topics``.
 
     The file's integrity is checked first (``ssmr_mj.log.mcap.integrity.verify_log``); every
@@ -163,6 +176,8 @@ def read_topics(path: str | os.PathLike[str], topics: Iterable[str]) -> TopicsRe
     Args:
         path: an ``.mcap`` run log (complete or truncated).
         topics: the topics to read; ones the log does not have are left out of the result.
+        undecoded: topics among them whose message bodies are returned as bytes, not parsed
+            (the caller knows their layout: ``ssmr_mj.replay.data`` for ``/replay``).
 
     Returns:
         The decoded topics and whether the file was truncated.
@@ -173,14 +188,15 @@ def read_topics(path: str | os.PathLike[str], topics: Iterable[str]) -> TopicsRe
     """
     path = Path(path)
     wanted = set(topics)
+    raw = set(undecoded)
     integrity = verify_log(path, walk_truncated=False)
     with decoding(path):
         try:
             if integrity.indexed:
-                found = _read_indexed(path, wanted)
+                found = _read_indexed(path, wanted, raw)
                 if found is not None:
                     return TopicsRead(found, truncated=False)
-            found, reason = _read_stream(path, wanted)
+            found, reason = _read_stream(path, wanted, raw)
         except Damage as damage:
             raise CorruptLogError(path, damage.problem, damage.offset) from None
     return TopicsRead(found, truncated=True, stop_reason=integrity.stop_reason or reason)

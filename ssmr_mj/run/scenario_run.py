@@ -20,10 +20,10 @@ import json
 import math
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Protocol, TextIO
 
 import numpy as np
 
@@ -363,22 +363,40 @@ def is_run_complete(out_dir: str | os.PathLike[str], run_id: str) -> bool:
     return is_final_log_status(log_final_status(log_path(out_dir, run_id)))
 
 
-def write_text_atomic(path: str | os.PathLike[str], text: str) -> None:
-    """Writes ``text`` to ``path`` via ``<path>.part`` and a rename: never a half-written file."""
+@contextlib.contextmanager
+def atomic_file(path: str | os.PathLike[str], *, fsync: bool = True) -> Iterator[TextIO]:
+    """Yields a text file that becomes ``path`` only when the block ends without an error.
+
+    It is written as ``<path>.part`` and renamed, so ``path`` is never half-written (a kill
+    leaves the old file or the new one). ``fsync`` also survives a power cut; without it the
+    file is safe against kills only, as the run logs are (docs/logging.md).
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     part = path.with_name(path.name + ".part")
     with open(part, "w", encoding="utf-8") as handle:
-        handle.write(text)
+        yield handle
         handle.flush()
-        os.fsync(handle.fileno())
+        if fsync:
+            os.fsync(handle.fileno())
     os.replace(part, path)
 
 
+def write_text_atomic(path: str | os.PathLike[str], text: str, *, fsync: bool = True) -> None:
+    """Writes ``text`` to ``path`` via ``<path>.part`` and a rename: never a half-written file."""
+    with atomic_file(path, fsync=fsync) as handle:
+        handle.write(text)
+
+
 def write_record(out_dir: str | os.PathLike[str], record: dict[str, Any]) -> Path:
-    """Writes a run record atomically to ``record_path``; returns the path."""
+    """Writes a run record atomically to ``record_path``; returns the path.
+
+    No ``fsync``: a batch writes one record per run, and a sync each (~2.5 ms here) was the
+    driver's largest cost in a batch of short runs. A record is safe against kills; one lost
+    to a power cut reads as missing, and ``--resume`` runs it again.
+    """
     path = record_path(out_dir, record["run_id"])
-    write_text_atomic(path, json.dumps(record, indent=1, allow_nan=False) + "\n")
+    write_text_atomic(path, json.dumps(record, indent=1, allow_nan=False) + "\n", fsync=False)
     return path
 
 

@@ -20,6 +20,7 @@ Every failure is one ``ConfigError`` line: ``<where>: <what is allowed>, got <va
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import re
@@ -241,6 +242,13 @@ def check_bounds(value: Any, meta: Mapping[str, Any], where: str) -> None:
 
 def field_hints(cls: type) -> dict[str, Any]:
     """Returns the resolved type hints of a dataclass's init fields."""
+    return dict(_field_hints(cls))
+
+
+@functools.cache
+def _field_hints(cls: type) -> dict[str, Any]:
+    # Resolving the hints evaluates every annotation string: ~0.25 ms a class, paid five
+    # times a scenario, which made up half of expanding a batch of many runs.
     hints = typing.get_type_hints(cls)
     return {f.name: hints[f.name] for f in dataclasses.fields(cls) if f.init}
 

@@ -438,11 +438,11 @@ def test_a_signal_before_the_batch_starts_writes_nothing(tmp_path, capsys, monke
     batch = write(tmp_path, "b.toml", batch_text("b"))
     out = tmp_path / "out"
 
-    def expand_then_sigterm(spec):  # SIGTERM while the batch expands (a long sweep)
+    def expand_then_sigterm(plan):  # SIGTERM while the batch expands (a long sweep)
         os.kill(os.getpid(), signal.SIGTERM)
         raise AssertionError("SIGTERM did not interrupt the batch")
 
-    monkeypatch.setattr(engine, "expand_batch", expand_then_sigterm)
+    monkeypatch.setattr(engine, "plan_runs", expand_then_sigterm)
     before = signal.getsignal(signal.SIGTERM)
     assert main(["batch", str(batch), "--out", str(out)]) == 130
     assert one_line(capsys.readouterr().err) == (
