@@ -1,28 +1,39 @@
-"""Batch throughput: runs per minute serially and on 2 workers (and on Ray), in one run.
+"""Batch throughput: serial against 2 worker processes (and a local Ray cluster), in one run.
 
 The batch is 8 MuJoCo runs of the S path (4 scenarios x 2 controllers, ``--duration`` s each);
-each backend runs it into a fresh folder, start-up included (the process pool's forkserver, or
-``ray.init`` of a local cluster). It checks that every backend wrote the same table.
+each backend runs it into a fresh folder, and ``--repeat`` rounds interleave the backends, so
+a noisy moment on a shared machine hits all of them. Each backend's figure is its median.
 
-"runs" is the time to the last run's record (batch expansion and worker start-up included),
-"total" adds the outputs (tables, plots: ~1.5 s, the same on every backend).
+"runs" is the time from ``run_batch`` to the last run's record (expansion and the pool's
+start included), "total" adds the outputs (tables, plots: the same on every backend). Serial
+and the pool start the same way (the pool's forkserver is started while the batch expands,
+and stays up between rounds). The Ray cluster (``--ray``, 2 CPUs) is started once before the
+rounds and warmed with a 2-run batch, so its figure is the batch once Ray has started
+(``ray.init`` itself, ~3-5 s, is printed apart). Every backend must write the same table.
 
-Each backend's time is the best of ``--repeat`` interleaved repetitions (other jobs on a
-shared machine make single timings noisy); the first line measures what two processes get over
-one on pure Python arithmetic, the machine's own ceiling for any process pool.
+Each round also measures what two processes get over one on pure Python arithmetic: the
+machine's own ceiling for any pool, which other jobs on a shared machine pull below 2.
 
 Run: ``.venv/bin/python bench/batch.py [--duration 20] [--ray] [--repeat 3]``.
-Goal (issue 5): 2 workers at least 1.8x serial on 8 runs.
+Goal (issue 12): 2 workers >= 1.8x serial; Ray within 1.2x of the pool once started.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import statistics
 import tempfile
 import time
 from pathlib import Path
 
 from ssmr_mj.batch import load_batch, run_batch
+
+POOL_TARGET = 1.8
+"""2 workers over serial, at least."""
+
+RAY_TARGET = 1.2
+"""Ray's time over the pool's once the cluster is up, at most."""
 
 BATCH = """
 [batch]
@@ -37,11 +48,7 @@ plant = "mujoco"
 
 
 def measure(batch_file: Path, out: Path, backend: str, workers: int) -> tuple[float, float, str]:
-    """Returns (seconds to the last run's record, seconds end to end, results.csv text).
-
-    The first includes expanding the batch and starting the workers; the second adds the
-    outputs (table, plots), which cost the same on every backend.
-    """
+    """Returns (seconds to the last run's record, seconds end to end, results.csv text)."""
     batch = load_batch(batch_file)
     last = [0.0]
     start = time.perf_counter()
@@ -54,7 +61,7 @@ def measure(batch_file: Path, out: Path, backend: str, workers: int) -> tuple[fl
         on_record=lambda task, record: last.__setitem__(0, time.perf_counter()),
     )
     wall = time.perf_counter() - start
-    assert report.counts == {"completed": len(report.tasks)}, report.counts
+    assert report.counts == {"completed": len(report.ran)}, report.counts
     return last[0] - start, wall, Path(report.files["csv"]).read_text()
 
 
@@ -84,49 +91,89 @@ def cpu_ceiling(n: int = 10_000_000) -> float:
     return 2 * alone / pair
 
 
+def start_ray(tmp: Path, duration: float) -> float:
+    """Starts a local 2-CPU cluster in this process and warms its workers; returns ``ray.init`` s.
+
+    Later ``run_batch(backend="ray")`` calls use this cluster (and leave it running).
+    """
+    import ray
+
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    start = time.perf_counter()
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
+    elapsed = time.perf_counter() - start
+    warm = tmp / "warm.toml"
+    text = BATCH.format(duration=min(duration, 1.0)).replace(
+        '"s-flat", "s-lost-wheel", "s-push", "s-payload-step"', '"s-flat"'
+    )
+    warm.write_text(text)
+    measure(warm, tmp / "ray-warm-up", "ray", 2)  # each worker imports the project once
+    return elapsed
+
+
 def main() -> None:
-    """Prints runs per minute and the speed-up over serial for each backend."""
+    """Prints the time of each backend and the two ratios."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--duration", type=float, default=20.0, help="simulated s per run")
     parser.add_argument("--ray", action="store_true", help="also a local Ray cluster, 2 CPUs")
-    parser.add_argument("--repeat", type=int, default=3, help="best of this many (default 3)")
+    parser.add_argument("--repeat", type=int, default=3, help="rounds (default 3)")
     args = parser.parse_args()
     cases = [("serial", "inline", 1), ("2 workers", "process", 2)]
     if args.ray:
         cases.append(("ray, 2 CPUs", "ray", 2))
+    loads = [os.getloadavg()[0]]
     with tempfile.TemporaryDirectory() as tmp:
         batch_file = Path(tmp) / "bench.toml"
         batch_file.write_text(BATCH.format(duration=args.duration))
         n_runs = 8
-        print(f"batch throughput: {n_runs} MuJoCo runs of {args.duration:g} s, start-up included")
-        print(
-            f"{'backend':12s} {'runs s':>7s} {'runs/min':>9s} {'vs serial':>10s}"
-            f" {'total s':>8s} {'vs serial':>10s}"
-        )
-        best: dict[str, tuple[float, float]] = {}
+        ray_init = start_ray(Path(tmp), args.duration) if args.ray else None
+        times: dict[str, list[tuple[float, float]]] = {label: [] for label, _, _ in cases}
         table = None
         ceilings = []
-        for repeat in range(args.repeat):  # interleaved, so a noisy moment hits every backend
+        for repeat in range(args.repeat):
             ceilings.append(cpu_ceiling())
             for label, backend, workers in cases:
-                out = Path(tmp) / f"{label.replace(' ', '_')}_{repeat}"
+                out = Path(tmp) / f"{label.replace(' ', '_').replace(',', '')}_{repeat}"
                 runs, total, csv = measure(batch_file, out, backend, workers)
                 table = csv if table is None else table
                 assert csv == table, f"{label}: the results table differs from serial"
-                old = best.get(label, (float("inf"), float("inf")))
-                best[label] = (min(old[0], runs), min(old[1], total))
-        base = best["serial"]
-        for label, _, _ in cases:
-            runs, total = best[label]
-            print(
-                f"{label:12s} {runs:7.2f} {60 * n_runs / runs:9.1f} {base[0] / runs:9.2f}x"
-                f" {total:8.2f} {base[1] / total:9.2f}x"
-            )
-        print(f"(best of {args.repeat}; every backend wrote the same results table)")
+                times[label].append((runs, total))
+            loads.append(os.getloadavg()[0])
+        if args.ray:
+            import ray
+
+            ray.shutdown()  # the cluster this process started, nothing else
+    median = {
+        label: (statistics.median(r for r, _ in t), statistics.median(w for _, w in t))
+        for label, t in times.items()
+    }
+    print(f"batch throughput: {n_runs} MuJoCo runs of {args.duration:g} s, median of {args.repeat}")
+    print(
+        f"{'backend':12s} {'runs s':>7s} {'runs/min':>9s} {'vs serial':>10s}"
+        f" {'total s':>8s} {'vs serial':>10s}"
+    )
+    base = median["serial"]
+    for label, _, _ in cases:
+        runs, total = median[label]
         print(
-            f"machine ceiling: 2 processes did {min(ceilings):.2f}x-{max(ceilings):.2f}x the work "
-            "of 1 on pure Python arithmetic during these repetitions"
+            f"{label:12s} {runs:7.2f} {60 * n_runs / runs:9.1f} {base[0] / runs:9.2f}x"
+            f" {total:8.2f} {base[1] / total:9.2f}x"
         )
+    print("(every backend wrote the same results table)")
+    if ray_init is not None:
+        print(f"ray.init of the local cluster: {ray_init:.1f} s (before the rounds, not counted)")
+    print(
+        f"machine: 2 processes did {min(ceilings):.2f}x-{max(ceilings):.2f}x the work of 1 on "
+        f"pure Python arithmetic; 1-min load {min(loads):.1f}-{max(loads):.1f} on "
+        f"{os.cpu_count()} CPUs"
+    )
+    speedup = base[0] / median["2 workers"][0]
+    verdict = "met" if speedup >= POOL_TARGET else "NOT met"
+    print(f"ratio batch_pool_2_workers_vs_serial {speedup:.2f} target >={POOL_TARGET:g} {verdict}")
+    if args.ray:
+        ray_ratio = median["ray, 2 CPUs"][0] / median["2 workers"][0]
+        verdict = "met" if ray_ratio <= RAY_TARGET else "NOT met"
+        print(f"ratio batch_ray_vs_pool {ray_ratio:.2f} target <={RAY_TARGET:g} {verdict}")
 
 
 if __name__ == "__main__":

@@ -3,7 +3,7 @@
 | module        | what                                                            |
 |---------------|-----------------------------------------------------------------|
 | ``spec``      | the batch file: scenarios, controllers, [sweep], [monte_carlo]  |
-| ``expand``    | batch -> runs (resolved scenarios with content-hash ids)        |
+| ``expand``    | batch -> runs (``BatchPlan`` builds run k on demand)            |
 | ``executors`` | ``concurrent.futures.Executor`` backends: inline, process, ray  |
 | ``worker``    | the top-level function every backend runs                       |
 | ``lifeline``  | pool workers end by themselves when the driver is killed        |
@@ -11,6 +11,8 @@
 | ``outdir``    | may this batch use --out (another batch's?), the --out lock     |
 | ``signals``   | SIGTERM, SIGINT, SIGHUP -> ``BatchInterrupted``                 |
 | ``outputs``   | manifest (JSON), results table (CSV, Markdown), summary plots   |
+| ``journal``   | ``journal.jsonl``: one appended line per finished run           |
+| ``identity``  | the code's fingerprint (sources, Python, MuJoCo, numpy)         |
 
 See docs/batches.md.
 """

@@ -11,6 +11,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from ssmr_mj import cli
@@ -53,6 +54,39 @@ def test_replay_metrics_equal_the_printed_ones_exactly(figure8):
     assert len(keys) > 15
     for key in keys:
         assert replayed[key] == printed[key], key  # JSON floats round-trip: bit for bit
+
+
+def test_replay_metrics_imports_only_what_it_needs(figure8):
+    # `ssmr replay --metrics` reads a log and scores it: no simulator, renderer, plotting or
+    # batch engine (their imports were most of its time: docs/performance.md).
+    path, _ = figure8
+    code = (
+        "import sys\n"
+        "from ssmr_mj import cli\n"
+        f"assert cli.main(['replay', {str(path)!r}, '--metrics']) == 0\n"
+        "heavy = ('mujoco', 'matplotlib', 'numpy.ma', 'ssmr_mj.batch', 'ssmr_mj.plants.mujoco',\n"
+        "         'ssmr_mj.log.mcap.writer', 'ssmr_mj.log.run', 'ssmr_mj.terrain')\n"
+        "print(sorted(m for m in sys.modules if m.startswith(heavy)))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True
+    )
+    assert out.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_replay_rows_in_any_json_layout_decode_the_same(figure8):
+    from ssmr_mj.replay.data import _columns
+    from ssmr_mj.replay.fastread import read_topics
+
+    path, _ = figure8
+    bodies = read_topics(path, ["/replay"], undecoded=["/replay"]).topics["/replay"].messages
+    assert bodies[0].startswith(b'{"f64le_base64":"')  # the writer's layout: cut, not parsed
+    fast = _columns(bodies)
+    spaced = [json.dumps(json.loads(b), indent=1).encode() for b in bodies]  # parsed instead
+    slow = _columns(spaced)
+    assert fast.keys() == slow.keys() and len(fast["t_s"]) == len(bodies) > 200
+    for name in fast:
+        assert np.array_equal(fast[name], slow[name]), name
 
 
 def test_metrics_api_equals_the_run_result(tmp_path):
