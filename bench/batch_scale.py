@@ -6,14 +6,16 @@ it, in a fresh folder, start-up and outputs included. The driver reports its own
 memory (``ru_maxrss``: the pool's workers are other processes) when it exits.
 
 The ratios compare the largest size with the smallest: throughput (runs per second) should
-stay the same (wall time linear in runs) and the driver's peak memory flat.
+stay the same (wall time linear in runs), the driver's CPU time per run too (its own work is
+linear, whatever the neighbours' load does to the wall time), and its peak memory flat.
 
 ``--command`` runs another checkout's driver (a shell-split prefix that runs a Python script,
 e.g. ``python bench/checkout.py ROOT``), so one invocation per checkout gives before and
 after figures measured the same way.
 
 Run: ``.venv/bin/python bench/batch_scale.py [--sizes 1000 10000] [--duration 0.2]``.
-Goal (issue 12): throughput at 10,000 runs >= 0.9 x that at 1000; driver peak RSS <= 1.1 x.
+Goal (issue 12): at 10,000 runs, throughput >= 0.9 x and driver CPU per run and peak RSS
+<= 1.1 x those at 1000.
 """
 
 from __future__ import annotations
@@ -29,6 +31,10 @@ from pathlib import Path
 
 THROUGHPUT_TARGET = 0.9
 """Runs per second at the largest size over that at the smallest, at least."""
+
+CPU_TARGET = 1.1
+"""The driver's CPU time per run at the largest size over that at the smallest, at most: its
+own work is linear in runs whatever the machine's load does to the wall time."""
 
 MEMORY_TARGET = 1.1
 """The driver's peak RSS at the largest size over that at the smallest, at most."""
@@ -51,15 +57,16 @@ import resource, sys
 from ssmr_mj.cli import main
 if __name__ == "__main__":  # the pool's workers import this module too
     code = main(sys.argv[1:])
-    peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    print(f"DRIVER_PEAK_RSS_KB {peak_kb}", file=sys.stderr)
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    print(f"DRIVER_PEAK_RSS_KB {usage.ru_maxrss}", file=sys.stderr)
+    print(f"DRIVER_CPU_S {usage.ru_utime + usage.ru_stime}", file=sys.stderr)
     sys.exit(code)
 """
-"""Runs ``ssmr`` in this process and reports its peak RSS (Linux: kB)."""
+"""Runs ``ssmr`` in this process and reports its peak RSS (Linux: kB) and CPU time."""
 
 
-def run_size(command: list[str], tmp: Path, n: int, duration: float) -> tuple[float, float]:
-    """Runs a batch of ``n`` runs; returns (wall s, driver peak RSS MB)."""
+def run_size(command: list[str], tmp: Path, n: int, duration: float) -> tuple[float, float, float]:
+    """Runs a batch of ``n`` runs; returns (wall s, driver peak RSS MB, driver CPU s)."""
     batch = tmp / f"scale{n}.toml"
     batch.write_text(BATCH.format(n=n, duration=duration, seeds=list(range(n))))
     driver = tmp / "driver.py"
@@ -71,10 +78,10 @@ def run_size(command: list[str], tmp: Path, n: int, duration: float) -> tuple[fl
     wall = time.perf_counter() - start
     if result.returncode != 0:
         raise SystemExit(f"{shlex.join(argv)} failed ({result.returncode}): {result.stderr}")
-    lines = [x for x in result.stderr.splitlines() if x.startswith("DRIVER_PEAK_RSS_KB")]
+    said = dict(x.split()[:2] for x in result.stderr.splitlines() if x.startswith("DRIVER_"))
     rows = (out / "results.csv").read_text().count("\n") - 1
     assert rows == n, f"{rows} rows for {n} runs"
-    return wall, int(lines[-1].split()[1]) / 1024
+    return wall, int(said["DRIVER_PEAK_RSS_KB"]) / 1024, float(said["DRIVER_CPU_S"])
 
 
 def main() -> None:
@@ -86,25 +93,39 @@ def main() -> None:
     args = parser.parse_args()
     command = shlex.split(args.command) if args.command else [sys.executable]
     print(f"command: {shlex.join(command)}; runs of {args.duration:g} s on the reference plant")
-    print(f"{'runs':>7s} {'wall s':>8s} {'runs/s':>8s} {'driver peak MB':>15s} {'load':>5s}")
+    print(
+        f"{'runs':>7s} {'wall s':>8s} {'runs/s':>8s} {'driver peak MB':>15s}"
+        f" {'driver CPU ms/run':>18s} {'load':>5s}"
+    )
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
         for n in args.sizes:
-            wall, rss = run_size(command, Path(tmp), n, args.duration)
-            results[n] = (wall, rss)
+            wall, rss, cpu = run_size(command, Path(tmp), n, args.duration)
+            results[n] = (wall, rss, cpu)
             load = os.getloadavg()[0]
-            print(f"{n:7d} {wall:8.1f} {n / wall:8.1f} {rss:15.1f} {load:5.1f}")
+            print(
+                f"{n:7d} {wall:8.1f} {n / wall:8.1f} {rss:15.1f} {1000 * cpu / n:18.2f} {load:5.1f}"
+            )
     small, large = min(results), max(results)
     throughput = (large / results[large][0]) / (small / results[small][0])
     memory = results[large][1] / results[small][1]
+    driver_cpu = (results[large][2] / large) / (results[small][2] / small)
     print(f"(load: 1-min average on {os.cpu_count()} CPUs when each size ended)")
     verdict = "met" if throughput >= THROUGHPUT_TARGET else "NOT met"
     print(
         f"ratio batch_throughput_{large}_vs_{small} {throughput:.2f}"
         f" target >={THROUGHPUT_TARGET:g} {verdict}"
     )
+    verdict = "met" if driver_cpu <= CPU_TARGET else "NOT met"
+    print(
+        f"ratio batch_driver_cpu_per_run_{large}_vs_{small} {driver_cpu:.2f}"
+        f" target <={CPU_TARGET:g} {verdict}"
+    )
     verdict = "met" if memory <= MEMORY_TARGET else "NOT met"
-    print(f"ratio driver_rss_{large}_vs_{small} {memory:.2f} target <={MEMORY_TARGET:g} {verdict}")
+    print(
+        f"ratio batch_driver_rss_{large}_vs_{small} {memory:.2f}"
+        f" target <={MEMORY_TARGET:g} {verdict}"
+    )
 
 
 if __name__ == "__main__":

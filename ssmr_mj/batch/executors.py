@@ -35,6 +35,7 @@ PRELOAD_MODULES = [
     "ssmr_mj.log.scenario",
     "ssmr_mj.plants.mujoco",
     "ssmr_mj.controllers.coordinated_arc",
+    "numpy.ma",  # imported lazily by np.unique in a log's terrain message: ~60 ms every worker
 ]
 """Imported once by the forkserver, so each forked worker starts warm."""
 
