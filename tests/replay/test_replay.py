@@ -66,7 +66,8 @@ def test_replay_metrics_imports_only_what_it_needs(figure8):
         f"assert cli.main(['replay', {str(path)!r}, '--metrics']) == 0\n"
         "heavy = ('mujoco', 'matplotlib', 'numpy.ma', 'ssmr_mj.batch', 'ssmr_mj.plants.mujoco',\n"
         "         'ssmr_mj.log.mcap.writer', 'ssmr_mj.log.run', 'ssmr_mj.terrain')\n"
-        "print(sorted(m for m in sys.modules if m.startswith(heavy)))\n"
+        "below = tuple(h + '.' for h in heavy)\n"
+        "print(sorted(m for m in sys.modules if m in heavy or m.startswith(below)))\n"
     )
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True
