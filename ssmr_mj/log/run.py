@@ -14,6 +14,7 @@ Per control period (docs/logging.md has the schemas and units):
 | ``/command`` | period | exact (``repr``) | the controller's torques (``--verify`` replays them) |
 | ``/replay`` | period | exact (float64 bytes) | the series the metrics need (``REPLAY_FIELDS``) |
 | ``/tf`` | ``plot_every`` | 9 digits | world -> chassis -> arms -> wheels |
+| ``/robot`` | once | exact | the robot's geoms on those frames (``robot_scene``) |
 | ``/pose``, ``/reference_pose`` | ``plot_every`` | 9 digits | robot and reference poses |
 | ``/wheels``, ``/body`` | ``plot_every`` | 9 digits | the observation |
 | ``/controller`` | ``plot_every`` | 9 digits | the controller's internals |
@@ -32,7 +33,7 @@ import dataclasses
 import json
 import math
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from datetime import datetime
 from pathlib import Path
 from typing import Any
@@ -41,15 +42,18 @@ import numpy as np
 
 from ssmr_mj.errors import ConfigError
 from ssmr_mj.faults import EventPlant
-from ssmr_mj.log.mcap import RunLogger, run_metadata, yaw_quat_wxyz
+from ssmr_mj.log.mcap import LogLevel, RunLogger, run_metadata, yaw_quat_wxyz
 from ssmr_mj.log.mcap import encoding as _enc
 from ssmr_mj.log.mcap import schemas as _schemas
 from ssmr_mj.log.mcap.files import reserve_unique
+from ssmr_mj.log.mcap.sink import MessageSink
+from ssmr_mj.log.robot_scene import ROBOT_TOPIC, robot_scene_update
 from ssmr_mj.plants.base import InitialState, Plant
 from ssmr_mj.plants.observation import Observation
 from ssmr_mj.plants.reference import ReferencePlant
 from ssmr_mj.robot import names
 from ssmr_mj.robot.params import WHEELS, RobotParams
+from ssmr_mj.robot.scene import build_spec, compile_spec
 from ssmr_mj.task.controller import Controller, Trajectory
 from ssmr_mj.task.record import PERIOD_RECORD, RECORD_WIDTH, fill_row
 from ssmr_mj.task.trajectories import TRAJECTORIES
@@ -123,6 +127,7 @@ METRICS_SCHEMA: dict[str, Any] = {
 EXTRA_CHANNELS: tuple[tuple[str, dict[str, Any], str], ...] = (
     ("/replay", REPLAY_SCHEMA, "every control period"),
     ("/metrics", METRICS_SCHEMA, "once, when the run completes"),
+    (ROBOT_TOPIC, _schemas.SCENE_UPDATE, "once, at the start"),
 )
 """Channels this module adds to the ``mcaplog`` standard ones: (topic, schema, rate)."""
 
@@ -540,7 +545,7 @@ class RunRecorder:
         self._log_static(duration_s)
 
     def _log_static(self, duration_s: float) -> None:
-        """Logs the terrain and the reference path (once, at t = 0)."""
+        """Logs the terrain, the reference path and the robot (once, at t = 0)."""
         period = self.plant.control_period_s
         n = max(2, min(2000, round(duration_s / period) + 1))
         times = np.linspace(0.0, duration_s, n)
@@ -556,6 +561,25 @@ class RunRecorder:
                 xs, ys, heights = height_grid(terrain)
             self.log.log_terrain(0, xs, ys, heights)
         self.log.log_path(0, np.column_stack((path, z)))
+        self._log_robot()
+
+    def _log_robot(self) -> None:
+        """Logs the robot's geoms on ``/robot``, on the ``/tf`` frames (``log.robot_scene``).
+
+        The reference plant has no MJCF of its own: it shows the model its ``RobotParams``
+        build, at static ride, moved by its planar frames.
+        """
+        if self.kind == "mujoco":
+            model = base_plant(self.plant).model
+        else:
+            model = compile_spec(build_spec(self.plant.robot)[0])
+        frames = [child for _, child in self._frames.encoder.frames]
+        update, skipped = robot_scene_update(model, frames)
+        self.log.log_json(ROBOT_TOPIC, 0, update)
+        if skipped:
+            self.log.log_event(
+                0, "robot scene: not drawn: " + ", ".join(skipped), level=LogLevel.WARNING
+            )
 
     def on_step(self, t: float, obs: Observation, command: np.ndarray, internals: dict) -> None:
         """Logs one control period (``run_closed_loop``'s ``on_step``; see the module table)."""
@@ -639,6 +663,7 @@ def open_run_log(
     settings: Mapping[str, Any],
     metadata: Mapping[str, Any] | None = None,
     attachments: Mapping[str, bytes | str] | None = None,
+    sinks: Sequence[MessageSink] = (),
 ) -> RunLog:
     """Opens the log of a run: metadata, attachments and channels (the batch code's entry).
 
@@ -649,6 +674,7 @@ def open_run_log(
         settings: the ``run.json`` attachment (see :func:`run_settings`).
         metadata: more ``run`` metadata keys (strings, or anything JSON).
         attachments: more attachments (``scenario.toml``...).
+        sinks: where every message goes too (``ssmr_mj.log.live.LiveServer``).
 
     Returns:
         The open :class:`RunLog` (a context manager).
@@ -680,4 +706,4 @@ def open_run_log(
         files.update(_model_attachments(base_plant(plant)))
     files.update(attachments or {})
     # replace: a batch rerun writes its run id's log again (default_log_path names are new).
-    return RunLog(path, metadata=meta, attachments=files, replace=True)
+    return RunLog(path, metadata=meta, attachments=files, replace=True, sinks=sinks)

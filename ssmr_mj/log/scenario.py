@@ -11,7 +11,7 @@ name in the ``run`` metadata, the scenario's events in ``run.json`` (``events``,
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -19,6 +19,7 @@ import numpy as np
 
 from ssmr_mj.faults import event_to_dict
 from ssmr_mj.log.mcap import LogLevel
+from ssmr_mj.log.mcap.sink import MessageSink
 from ssmr_mj.log.run import (
     DEFAULT_PLOT_EVERY,
     RunLog,
@@ -54,6 +55,7 @@ class ScenarioLog:
         plot_every: log the plotting channels every this many control periods.
         state_period_s: period of ``/state``, s (MuJoCo plant).
         metadata: more ``run`` metadata keys.
+        sinks: where every message goes too (``ssmr_mj.log.live.LiveServer``).
     """
 
     def __init__(
@@ -65,8 +67,10 @@ class ScenarioLog:
         plot_every: int = DEFAULT_PLOT_EVERY,
         state_period_s: float = 1.0,
         metadata: Mapping[str, Any] | None = None,
+        sinks: Sequence[MessageSink] = (),
     ) -> None:
         self.path = Path(path)
+        self.sinks = tuple(sinks)
         self.scenario = scenario
         self.built = built
         self.plot_every = int(plot_every)
@@ -102,6 +106,7 @@ class ScenarioLog:
             settings=settings,
             metadata={"run_id": b.run_id, "scenario": s.name, **self.metadata},
             attachments={SCENARIO_ATTACHMENT: s.to_toml()},
+            sinks=self.sinks,
         )
         return self
 
@@ -151,16 +156,20 @@ class ScenarioLog:
 
 
 def scenario_logger(
-    path: str | os.PathLike[str], *, plot_every: int = DEFAULT_PLOT_EVERY
+    path: str | os.PathLike[str],
+    *,
+    plot_every: int = DEFAULT_PLOT_EVERY,
+    sinks: Sequence[MessageSink] = (),
 ) -> LoggerFactory:
     """Returns a ``run_scenario`` ``logger_factory`` that writes the run to ``path``.
 
     Args:
         path: the ``.mcap`` file.
         plot_every: log the plotting channels every this many control periods.
+        sinks: where every message goes too (``ssmr_mj.log.live.LiveServer``).
     """
 
     def factory(scenario: Scenario, built: BuiltRun) -> ScenarioLog:
-        return ScenarioLog(path, scenario, built, plot_every=plot_every)
+        return ScenarioLog(path, scenario, built, plot_every=plot_every, sinks=sinks)
 
     return factory

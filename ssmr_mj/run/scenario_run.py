@@ -20,7 +20,7 @@ import json
 import math
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -31,6 +31,7 @@ from ssmr_mj.errors import PhysicsError, SsmrError
 from ssmr_mj.faults import EventPlant, SensorFaultController
 from ssmr_mj.log.mcap import LogFileError, TruncatedLogWarning, open_log
 from ssmr_mj.log.mcap.files import discard_if_empty
+from ssmr_mj.log.mcap.sink import MessageSink
 from ssmr_mj.log.run import default_log_path
 from ssmr_mj.log.scenario import scenario_logger
 from ssmr_mj.plants.base import InitialState
@@ -391,6 +392,7 @@ def run_and_report(
     as_json: bool = False,
     out_dir: str | os.PathLike[str] | None = "logs",
     log_rate: int = 5,
+    sinks: Sequence[MessageSink] = (),
 ) -> int:
     """Runs one scenario for ``ssmr run`` and prints its outcome.
 
@@ -402,6 +404,7 @@ def run_and_report(
         as_json: print one JSON object.
         out_dir: folder of the run's ``.mcap`` log; None: no log.
         log_rate: plotting channels every this many control periods.
+        sinks: where every logged message goes too (``ssmr run --live``'s server).
 
     Returns:
         0 if the run completed, 1 if it diverged or failed (the reason goes to stderr).
@@ -412,7 +415,7 @@ def run_and_report(
     factory: LoggerFactory | None = None
     if out_dir is not None:
         path = default_log_path(scenario.controller.name, scenario.name, out_dir)
-        factory = scenario_logger(path, plot_every=log_rate)
+        factory = scenario_logger(path, plot_every=log_rate, sinks=sinks)
     try:
         outcome = run_scenario(scenario, logger_factory=factory)
     finally:

@@ -1,4 +1,8 @@
-"""``foxglove.SceneUpdate`` messages for the terrain (a triangle mesh) and the reference path."""
+"""``foxglove.SceneUpdate`` messages: the terrain, the reference path, and primitives.
+
+The terrain is one triangle mesh, the path a line strip; the primitives (cubes, spheres,
+cylinders, triangle lists) are what ``ssmr_mj.log.robot_scene`` builds the robot from.
+"""
 
 from __future__ import annotations
 
@@ -20,19 +24,110 @@ _LOW = np.array([0.30, 0.36, 0.30])  # colour of the lowest terrain, r g b
 _HIGH = np.array([0.85, 0.80, 0.65])  # colour of the highest terrain
 
 
-def _entity(t_ns: int, entity_id: str, frame_id: str, **primitives: list) -> dict[str, Any]:
-    entity: dict[str, Any] = {
+PRIMITIVE_FIELDS = ("arrows", "cubes", "spheres", "cylinders", "lines", "triangles", "texts")
+"""The primitive lists of a ``foxglove.SceneEntity`` (``models`` is always empty here)."""
+
+
+def entity(
+    t_ns: int,
+    entity_id: str,
+    frame_id: str,
+    *,
+    frame_locked: bool = False,
+    **primitives: list,
+) -> dict[str, Any]:
+    """Returns a ``foxglove.SceneEntity`` that stays until replaced (lifetime zero).
+
+    Args:
+        t_ns: timestamp, ns of simulation time.
+        entity_id: its id (a later entity with the same id replaces it).
+        frame_id: the frame its primitives' poses are in.
+        frame_locked: follow ``frame_id`` as it moves (True), or keep the place it had in the
+            fixed frame at ``t_ns`` (False).
+        **primitives: lists named as in :data:`PRIMITIVE_FIELDS` (``cubes=[...]``...).
+
+    Raises:
+        ValueError: a keyword is not one of :data:`PRIMITIVE_FIELDS`.
+    """
+    unknown = set(primitives) - set(PRIMITIVE_FIELDS)
+    if unknown:
+        raise ValueError(f"scene entity {entity_id!r}: unknown primitive lists {sorted(unknown)}")
+    out: dict[str, Any] = {
         "timestamp": timestamp(t_ns),
         "frame_id": frame_id,
         "id": entity_id,
         "lifetime": {"sec": 0, "nsec": 0},  # zero: stays until replaced
-        "frame_locked": False,
+        "frame_locked": bool(frame_locked),
         "metadata": [],
     }
-    for name in ("arrows", "cubes", "spheres", "cylinders", "lines", "triangles", "texts"):
-        entity[name] = primitives.get(name, [])
-    entity["models"] = []
-    return entity
+    for name in PRIMITIVE_FIELDS:
+        out[name] = primitives.get(name, [])
+    out["models"] = []
+    return out
+
+
+def pose(position_m: Any, quat_wxyz: Any) -> dict[str, Any]:
+    """Returns a ``foxglove.Pose`` from a position (3,), m, and a w, x, y, z quaternion (4,)."""
+    x, y, z = (float(v) for v in position_m)
+    w, qx, qy, qz = (float(v) for v in quat_wxyz)
+    return {
+        "position": {"x": x, "y": y, "z": z},
+        "orientation": {"x": qx, "y": qy, "z": qz, "w": w},
+    }
+
+
+def color(rgba: Any) -> dict[str, float]:
+    """Returns a ``foxglove.Color`` from r, g, b, a in 0..1."""
+    r, g, b, a = (float(v) for v in rgba)
+    return {"r": r, "g": g, "b": b, "a": a}
+
+
+def _size(size_m: Any) -> dict[str, float]:
+    x, y, z = (float(v) for v in size_m)
+    return {"x": x, "y": y, "z": z}
+
+
+def cube(pose_: dict[str, Any], size_m: Any, rgba: Any) -> dict[str, Any]:
+    """Returns a ``foxglove.CubePrimitive``: a box of full edge lengths ``size_m`` (3,), m."""
+    return {"pose": pose_, "size": _size(size_m), "color": color(rgba)}
+
+
+def sphere(pose_: dict[str, Any], size_m: Any, rgba: Any) -> dict[str, Any]:
+    """Returns a ``foxglove.SpherePrimitive``: an ellipsoid of diameters ``size_m`` (3,), m."""
+    return {"pose": pose_, "size": _size(size_m), "color": color(rgba)}
+
+
+def cylinder(pose_: dict[str, Any], size_m: Any, rgba: Any) -> dict[str, Any]:
+    """Returns a ``foxglove.CylinderPrimitive`` along its z axis, bounding box ``size_m``, m."""
+    return {
+        "pose": pose_,
+        "size": _size(size_m),
+        "bottom_scale": 1.0,
+        "top_scale": 1.0,
+        "color": color(rgba),
+    }
+
+
+def triangle_list(
+    pose_: dict[str, Any], points_m: np.ndarray, indices: np.ndarray, rgba: Any
+) -> dict[str, Any]:
+    """Returns a ``foxglove.TriangleListPrimitive`` of one colour.
+
+    Args:
+        pose_: origin of the points.
+        points_m: (n x 3) vertices, m.
+        indices: (k x 3) vertex indices of the triangles (counter-clockwise seen from outside).
+        rgba: the colour.
+    """
+    return {
+        "pose": pose_,
+        "points": [
+            {"x": x, "y": y, "z": z} for x, y, z in np.asarray(points_m, dtype=float).tolist()
+        ],
+        "color": color(rgba),
+        "colors": [],
+        "indices": np.asarray(indices, dtype=np.int64).ravel().tolist(),
+    }
 
 
 def decimation_indices(n: int, stride: int) -> np.ndarray:
@@ -123,7 +218,7 @@ def terrain_update(
     }
     update = {
         "deletions": [],
-        "entities": [_entity(t_ns, entity_id, frame_id, triangles=[triangles])],
+        "entities": [entity(t_ns, entity_id, frame_id, triangles=[triangles])],
     }
     return update, stride
 
@@ -170,4 +265,4 @@ def path_update(
         "colors": [],
         "indices": [],
     }
-    return {"deletions": [], "entities": [_entity(t_ns, entity_id, frame_id, lines=[line])]}
+    return {"deletions": [], "entities": [entity(t_ns, entity_id, frame_id, lines=[line])]}

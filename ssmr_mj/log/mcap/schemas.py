@@ -165,6 +165,33 @@ _TRIANGLES = {
     "required": ["pose", "points", "color", "colors", "indices"],
 }
 
+_CUBE = {
+    "title": "foxglove.CubePrimitive",
+    "type": "object",
+    "properties": {"pose": _pose(), "size": _xyz("foxglove.Vector3"), "color": _color()},
+    "required": ["pose", "size", "color"],
+}
+
+_SPHERE = {
+    "title": "foxglove.SpherePrimitive",
+    "type": "object",
+    "properties": {"pose": _pose(), "size": _xyz("foxglove.Vector3"), "color": _color()},
+    "required": ["pose", "size", "color"],
+}
+
+_CYLINDER = {
+    "title": "foxglove.CylinderPrimitive",
+    "type": "object",
+    "properties": {
+        "pose": _pose(),
+        "size": _xyz("foxglove.Vector3"),
+        "bottom_scale": {"type": "number"},
+        "top_scale": {"type": "number"},
+        "color": _color(),
+    },
+    "required": ["pose", "size", "bottom_scale", "top_scale", "color"],
+}
+
 _ENTITY_REQUIRED = [
     "timestamp",
     "frame_id",
@@ -208,9 +235,9 @@ SCENE_UPDATE: dict[str, Any] = {
                     "frame_locked": {"type": "boolean"},
                     "metadata": {"type": "array"},
                     "arrows": {"type": "array"},
-                    "cubes": {"type": "array"},
-                    "spheres": {"type": "array"},
-                    "cylinders": {"type": "array"},
+                    "cubes": {"type": "array", "items": _CUBE},
+                    "spheres": {"type": "array", "items": _SPHERE},
+                    "cylinders": {"type": "array", "items": _CYLINDER},
                     "lines": {"type": "array", "items": _LINE},
                     "triangles": {"type": "array", "items": _TRIANGLES},
                     "texts": {"type": "array"},

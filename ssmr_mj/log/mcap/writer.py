@@ -41,6 +41,7 @@ import ssmr_mj
 from ssmr_mj.errors import ConfigError, PhysicsError
 from ssmr_mj.log.mcap import encoding, fastpath, files, jsonsafe, scene, schemas
 from ssmr_mj.log.mcap.errors import LogFileError
+from ssmr_mj.log.mcap.sink import MessageSink
 from ssmr_mj.plants.observation import Observation
 
 RUN_METADATA = "run"
@@ -211,6 +212,8 @@ class RunLogger:
             killed run loses at most this much (or ``chunk_size``) of its end.
         replace: put a new file in place of an existing one with data (renamed over it:
             readers of the old file are not disturbed); a batch rerun of a run id does.
+        sinks: where every channel and message goes too, unchanged, after the file
+            (:class:`~ssmr_mj.log.mcap.sink.MessageSink`; the live view of ``ssmr run --live``).
 
     Raises:
         ConfigError: a metadata or attachment entry is not a string (or bytes).
@@ -227,8 +230,10 @@ class RunLogger:
         chunk_size: int = 512 * 1024,
         flush_every_s: float = 1.0,
         replace: bool = False,
+        sinks: Sequence[MessageSink] = (),
     ) -> None:
         self.path = Path(path)
+        self._sinks = tuple(sinks)
         for key, value in metadata.items():
             if not isinstance(key, str) or not isinstance(value, str):
                 raise ConfigError(
@@ -393,6 +398,8 @@ class RunLogger:
             topic, schemas.MESSAGE_ENCODING, self._schema_ids[name]
         )
         self._channel_schemas[topic] = dict(schema)
+        for sink in self._sinks:
+            sink.add_channel(topic, schema)
 
     def _put(self, channel_id: int, topic: str, t_ns: int, data: bytes, nonfinite: int) -> None:
         if self._closed:
@@ -400,6 +407,8 @@ class RunLogger:
         if nonfinite:
             self._note_nonfinite(topic, t_ns, nonfinite)
         self._append(channel_id, t_ns, data)
+        for sink in self._sinks:
+            sink.write(topic, t_ns, data)
         self.message_count += 1
         if t_ns > self._last_ns:
             self._last_ns = t_ns
