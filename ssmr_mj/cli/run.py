@@ -10,13 +10,19 @@ file are the same run, with the same run id, metrics and log.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import copy
+import ipaddress
 import json
+import math
 import signal
+import sys
 from pathlib import Path
 from typing import Any
 
 from ssmr_mj.errors import ConfigError
+from ssmr_mj.log.live import DEFAULT_HOST, DEFAULT_PORT, LiveServer, parse_address
+from ssmr_mj.log.live import EXTRA as LIVE_EXTRA
 from ssmr_mj.log.mcap import open_log
 from ssmr_mj.log.scenario import SCENARIO_ATTACHMENT
 from ssmr_mj.paths import check_output_dir
@@ -96,6 +102,24 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     flag("--seed", "seeds the controller and the encoder noise", type=int)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     add_log_arguments(p)
+    p.add_argument(
+        "--live",
+        nargs="?",
+        const=f"{DEFAULT_HOST}:{DEFAULT_PORT}",
+        default=None,
+        metavar="HOST:PORT",
+        help="serve the run over the Foxglove WebSocket protocol while it runs (the log's "
+        f"channels; Foxglove or Lichtblick: Open connection, ws://HOST:PORT); default "
+        f"{DEFAULT_HOST}:{DEFAULT_PORT}, port 0 picks a free one; needs the '{LIVE_EXTRA}' extra",
+    )
+    p.add_argument(
+        "--live-speed",
+        type=float,
+        default=None,
+        metavar="X",
+        help="with --live: run at X times real time so it can be watched (default 1; "
+        "0: as fast as it goes)",
+    )
     p.set_defaults(func=run)
 
 
@@ -287,6 +311,7 @@ def run(args: argparse.Namespace) -> int:
     """
     if args.log_rate < 1:
         raise ConfigError(f"--log-rate: must be >= 1, got {args.log_rate}")
+    live = _live_server(args)
     scenario = resolve_scenario(args)
     out_dir = None if args.no_log else Path(check_output_dir(args.out))
     try:
@@ -294,7 +319,49 @@ def run(args: argparse.Namespace) -> int:
     except ValueError:  # not the main thread: leave signals alone
         previous = None
     try:
-        return run_and_report(scenario, as_json=args.json, out_dir=out_dir, log_rate=args.log_rate)
+        with live if live is not None else contextlib.nullcontext():
+            if live is not None:
+                _announce(live)
+            return run_and_report(
+                scenario,
+                as_json=args.json,
+                out_dir=out_dir,
+                log_rate=args.log_rate,
+                sinks=() if live is None else (live,),
+            )
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+
+
+def _live_server(args: argparse.Namespace) -> LiveServer | None:
+    """Returns the (not yet started) server that ``--live`` asks for, or None.
+
+    Raises:
+        ConfigError: a bad address or speed, ``--live-speed`` or ``--no-log`` with or without
+            ``--live`` as they do not fit, or foxglove-sdk missing (the ``live`` extra).
+    """
+    if args.live is None:
+        if args.live_speed is not None:
+            raise ConfigError("--live-speed: only with --live")
+        return None
+    if args.no_log:
+        raise ConfigError("--live: serves what the run logs; drop --no-log")
+    speed = 1.0 if args.live_speed is None else args.live_speed
+    if not (speed >= 0 and math.isfinite(speed)):
+        raise ConfigError(f"--live-speed: must be >= 0 (0: as fast as it goes), got {speed}")
+    host, port = parse_address(args.live)
+    return LiveServer(host, port, speed=speed or None)
+
+
+def _announce(live: LiveServer) -> None:
+    """Says on stderr where to connect (stdout stays the run's table or JSON)."""
+    pace = "as fast as it runs" if live.speed is None else f"at {live.speed:g}x real time"
+    print(
+        f"live: {live.url} (Foxglove or Lichtblick: Open connection, Foxglove WebSocket, "
+        f"{live.url}); the run goes {pace}",
+        file=sys.stderr,
+        flush=True,
+    )
+    if not ipaddress.ip_address("127.0.0.1" if live.host == "localhost" else live.host).is_loopback:
+        print(f"live: listening on {live.host}: other machines can connect", file=sys.stderr)
