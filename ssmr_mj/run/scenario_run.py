@@ -23,7 +23,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -31,7 +31,6 @@ from ssmr_mj.errors import PhysicsError, SsmrError
 from ssmr_mj.faults import EventPlant, SensorFaultController
 from ssmr_mj.log.mcap import LogFileError, TruncatedLogWarning, open_log
 from ssmr_mj.log.mcap.files import discard_if_empty
-from ssmr_mj.log.mcap.sink import MessageSink
 from ssmr_mj.log.run import default_log_path
 from ssmr_mj.log.scenario import scenario_logger
 from ssmr_mj.plants.base import InitialState
@@ -42,6 +41,9 @@ from ssmr_mj.run.runner import RunResult, StepCallback, run_closed_loop
 from ssmr_mj.scenario.core import Scenario
 from ssmr_mj.task.controller import Controller, Trajectory
 from ssmr_mj.task.metrics import METRIC_UNITS
+
+if TYPE_CHECKING:  # an annotation only: the run layer does not import the log's sink
+    from ssmr_mj.log.mcap.sink import MessageSink
 
 STATUS_COMPLETED = "completed"
 """The run reached its duration."""
