@@ -66,6 +66,9 @@ DEFAULT_PLOT_EVERY = 5
 """Default period of the plotting channels, in control periods (20 Hz at 10 ms): at every
 period they cost ~45% of the closed loop (``bench/logging_overhead.py``), at every 5th ~3%."""
 
+PLANAR_GROUND_MARGIN_M = 1.0
+"""How far the flat ground drawn for a planar plant reaches beyond the reference path, m."""
+
 DEFAULT_LOG_DIR = Path("logs")
 """Where ``ssmr run`` writes its logs unless told otherwise."""
 
@@ -559,7 +562,10 @@ class RunRecorder:
                 xs, ys, heights = np.array([x0, x1]), np.array([y0, y1]), np.zeros((2, 2))
             else:
                 xs, ys, heights = height_grid(terrain)
-            self.log.log_terrain(0, xs, ys, heights)
+        else:  # a planar plant drives on flat ground: draw it under the path, 1 m around
+            lo, hi = path.min(axis=0) - PLANAR_GROUND_MARGIN_M, path.max(axis=0) + 1.0
+            xs, ys, heights = np.array([lo[0], hi[0]]), np.array([lo[1], hi[1]]), np.zeros((2, 2))
+        self.log.log_terrain(0, xs, ys, heights)
         self.log.log_path(0, np.column_stack((path, z)))
         self._log_robot()
 

@@ -228,6 +228,14 @@ def test_reference_plant_shows_the_mjcf_robot_moved_by_its_planar_frames(tmp_pat
     data = mujoco.MjData(model)
     root = model.joint(names.ROOT_JOINT).qposadr[0]
     wheels = dict(log.messages("/wheels"))
+    # It drives over flat ground drawn 1 m around the path (the planar plant has no terrain).
+    ((_, ground),) = list(log.messages("/terrain"))
+    corners = ground["entities"][0]["triangles"][0]["points"]
+    assert {p["z"] for p in corners} == {0.0}
+    (_, path), *_ = list(log.messages("/reference_path"))
+    xs = [p["x"] for p in path["entities"][0]["lines"][0]["points"]]
+    assert min(p["x"] for p in corners) == pytest.approx(min(xs) - 1.0)
+    assert max(p["x"] for p in corners) == pytest.approx(max(xs) + 1.0)
     checked = 0
     for t_ns, tf in list(log.messages("/tf"))[::5]:
         chassis = tf["transforms"][0]
