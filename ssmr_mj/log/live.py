@@ -15,6 +15,11 @@ subscriber.
   again when a client subscribes to them later, so a client that connects mid-run still sees
   the ground, the path and the robot. They are sent from the run's thread with the next
   message, not from the server's callback.
+- Channels: the run log's channels are advertised as soon as the server starts, before any
+  client connects. foxglove-sdk 0.30 sends a channel's advertisement before it enters the
+  channel in its table, so a client that subscribes at once to a channel added while it is
+  connected can be refused ("unknown channel"); channels that exist when a client connects
+  are not affected.
 - Pacing: with ``speed`` (a factor of real time), :meth:`LiveServer.write` sleeps at each
   ``/tf`` until the wall clock has caught up with the simulation, so a person can watch; the
   default of :class:`LiveServer` is as fast as the run goes.
@@ -26,12 +31,13 @@ import ipaddress
 import json
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from types import TracebackType
 from typing import Any
 
 from ssmr_mj.errors import ConfigError
 from ssmr_mj.log.mcap import schemas
+from ssmr_mj.log.run import EXTRA_CHANNELS
 
 DEFAULT_HOST = "127.0.0.1"
 """Where ``ssmr run --live`` listens unless told otherwise: this machine only."""
@@ -41,6 +47,10 @@ LATCHED_TOPICS = frozenset({"/terrain", "/reference_path", "/robot"})
 """Topics written once whose last message a late subscriber is sent again."""
 TIME_TOPIC = "/tf"
 """The topic whose messages set the broadcast time (and the pace)."""
+RUN_LOG_CHANNELS: tuple[tuple[str, Mapping[str, Any]], ...] = tuple(
+    (spec.topic, spec.schema) for spec in schemas.CHANNELS
+) + tuple((topic, schema) for topic, schema, _ in EXTRA_CHANNELS)
+"""(topic, JSON Schema) of every channel a run log registers: advertised from the start."""
 EXTRA = "live"
 """The optional dependency set (``pip install 'ssmr-mj[live]'``) that brings foxglove-sdk."""
 
@@ -116,6 +126,8 @@ class LiveServer:
         port: TCP port (0: any free port; :attr:`port` says which).
         speed: pace the run at this factor of real time (None: as fast as it goes).
         name: the server name clients show.
+        channels: (topic, JSON Schema) advertised when the server starts (default: a run
+            log's); the log's own registrations then find them there.
 
     Raises:
         ConfigError: foxglove-sdk is not installed (the ``live`` extra), ``speed`` is not
@@ -129,6 +141,7 @@ class LiveServer:
         *,
         speed: float | None = None,
         name: str = "ssmr-mj",
+        channels: Iterable[tuple[str, Mapping[str, Any]]] = RUN_LOG_CHANNELS,
     ) -> None:
         if speed is not None and not speed > 0:
             raise ConfigError(f"live speed: must be > 0 (a factor of real time), got {speed}")
@@ -136,7 +149,9 @@ class LiveServer:
         self.host, self.port, self.speed, self.name = host, int(port), speed, name
         self._context: Any = None
         self._server: Any = None
+        self._preset = tuple(channels)
         self._channels: dict[str, Any] = {}
+        self._schemas: dict[str, dict[str, Any]] = {}
         self._by_id: dict[int, str] = {}
         self._latched: dict[str, tuple[int, bytes]] = {}
         self._listener = _Listener()
@@ -164,6 +179,8 @@ class LiveServer:
                 f"--live {self.host}:{self.port}: cannot listen there ({error})"
             ) from None
         self.port = int(self._server.port)
+        for topic, schema in self._preset:
+            self.add_channel(topic, schema)
         return self
 
     def stop(self) -> None:
@@ -196,7 +213,15 @@ class LiveServer:
     # -- the MessageSink ---------------------------------------------------------------------
 
     def add_channel(self, topic: str, schema: Mapping[str, Any]) -> None:
-        """Advertises ``topic`` with its JSON Schema (as the log registers it)."""
+        """Advertises ``topic`` with its JSON Schema (as the log registers it).
+
+        A topic already advertised with the same schema is kept (see the module docstring);
+        with another schema it is advertised anew.
+        """
+        if self._schemas.get(topic) == dict(schema):
+            return
+        if topic in self._channels:
+            self._channels.pop(topic).close()
         fg = self._foxglove
         data = json.dumps(dict(schema), separators=(",", ":")).encode()
         channel = fg.Channel(
@@ -208,6 +233,7 @@ class LiveServer:
             context=self._context,
         )
         self._channels[topic] = channel
+        self._schemas[topic] = dict(schema)
         self._by_id[int(channel.id())] = topic
 
     def write(self, topic: str, t_ns: int, data: bytes) -> None:

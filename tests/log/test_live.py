@@ -112,10 +112,7 @@ def test_a_live_run_serves_the_logs_channels_to_a_real_client(tmp_path):
 
 
 def test_a_late_subscriber_gets_the_scene_written_before_it_came():
-    with LiveServer(port=0) as live:
-        for spec in schemas.CHANNELS:
-            live.add_channel(spec.topic, spec.schema)
-        live.add_channel("/robot", schemas.SCENE_UPDATE)
+    with LiveServer(port=0) as live:  # the run log's channels, advertised from the start
         scene = json.dumps({"deletions": [], "entities": []}).encode()
         live.write("/robot", 0, scene)  # before any client
         tf = b'{"transforms":[]}'
