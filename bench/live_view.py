@@ -5,6 +5,9 @@
    alternated and repeated in this one process; the best CPU time (this process's, the
    server's threads included) of each is compared. Goal: at most 1.05. With ``--client``, a
    third variant has a WebSocket client (another process) subscribed to every channel.
+   As the whole-run ratios are within the machines' noise, the cost per message of the
+   server with no client (one ``LiveServer.write``; the ``RunLogger`` sink loop adds about
+   0.05 us) is also timed alone, and scaled by the messages a period logs (3.4 by default).
 2. The scene, written once at the start: the CPU time of building and encoding the robot
    (``/robot``, the reference plant's model compile included), the terrain mesh and the path,
    against the same plain run.
@@ -114,6 +117,26 @@ def live_view(duration: float, repeats: int, client: bool, folder: Path) -> None
         print(line)
 
 
+def per_message(duration: float, folder: Path) -> None:
+    """Part 1b: one ``write`` with no client, and what it adds to a period."""
+    tf = b'{"transforms":[' + b",".join([b'{"x":0.123456789}'] * 9) + b"]}"
+    n = 100_000
+    with LiveServer(port=0) as live:
+        start = time.process_time()
+        for k in range(n):
+            live.write("/command", k, tf)
+        per_write = (time.process_time() - start) / n
+    messages = 2 + 7 / 5  # /command, /replay every period; 7 plotting channels every 5th
+    print(f"   one message, no client: {per_write * 1e6:.2f} us ({n} writes)")
+    for plant in PLANTS:
+        run_s = min(one_run(plant, duration, folder / "pm.mcap", None) for _ in range(2))
+        period = run_s / round(duration / 0.01)
+        print(
+            f"   {plant:<9} {messages:.1f} messages a period add {messages * per_write * 1e6:.1f}"
+            f" us to {period * 1e6:.0f} us: ratio {1 + messages * per_write / period:.3f}"
+        )
+
+
 def _live_run(plant: str, duration: float, path: Path) -> float:
     with LiveServer(port=0) as live:
         return one_run(plant, duration, path, live)
@@ -168,6 +191,7 @@ def main() -> None:
         return
     with tempfile.TemporaryDirectory() as tmp:
         live_view(args.duration, args.repeats, args.client, Path(tmp))
+        per_message(args.duration, Path(tmp))
         scene_cost(args.duration, Path(tmp))
 
 
