@@ -407,13 +407,13 @@ class RunLogger:
         if nonfinite:
             self._note_nonfinite(topic, t_ns, nonfinite)
         self._append(channel_id, t_ns, data)
-        for sink in self._sinks:
-            sink.write(topic, t_ns, data)
         self.message_count += 1
         if t_ns > self._last_ns:
             self._last_ns = t_ns
         if time.monotonic() >= self._next_flush:
             self.flush()
+        for sink in self._sinks:  # last: a Ctrl-C in a pacing sink leaves the file's books right
+            sink.write(topic, t_ns, data)
 
     def _note_nonfinite(self, topic: str, t_ns: int, count: int) -> None:
         first = topic not in self.nonfinite_counts
