@@ -141,10 +141,11 @@ class _Probe(ScenarioLog):
         self.period = 0
         self.seen = {}
 
-    def on_step(self, t, obs, command, internals):
-        super().on_step(t, obs, command, internals)
+    def on_step(self, *args, **kwargs):
+        super().on_step(*args, **kwargs)
         if self.period in PROBE_PERIODS:
             sim = base_plant(self.built.plant)
+            t = self.built.plant.time_s  # the period's time, as logged
             data = copy.copy(sim.data)  # after mj_step, xpos is a step old: recompute it
             mujoco.mj_kinematics(sim.model, data)
             hinge = [float(data.qpos[sim.model.joint(names.hinge(w)).qposadr[0]]) for w in WHEELS]
