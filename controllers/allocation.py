@@ -126,6 +126,9 @@ class ControlAllocation:
         yaw_residual_nm: achieved minus demanded yaw moment, N m.
         lateral_moment_nm: M_y, N m.
         iterations: steps of the last q solve.
+        available: (4,) False for a wheel the controller found lost (``WheelCheck``): its
+            bound is zero, so its side's force goes to its partner (re-allocation over the
+            remaining wheels). Set by the controller; all True after ``reset``.
     """
 
     def __init__(
@@ -153,6 +156,7 @@ class ControlAllocation:
         self.yaw_residual_nm = 0.0
         self.lateral_moment_nm = 0.0
         self.iterations = 0
+        self.available = [True] * 4
         self._load_estimate: list[float] | None = None
         self._q = 0.0
         self._dfy = [0.0] * 4
@@ -307,7 +311,11 @@ class ControlAllocation:
             p[3] / (p[1] + p[3]),
         ]
         norm = [self.mu * loads_n[i] for i in range(4)]
-        bound = [min(st.friction_clip * norm[i], self._torque_bound) for i in range(4)]
+        avail = self.available
+        bound = [
+            min(st.friction_clip * norm[i], self._torque_bound) if avail[i] else 0.0
+            for i in range(4)
+        ]
         self.bound_n = bound
         s_y = [-(v_y + CHI[i] * self._half_l * omega) for i in range(4)]
         cap_l, cap_r = bound[0] + bound[2], bound[1] + bound[3]
@@ -334,5 +342,7 @@ class ControlAllocation:
         yaw = sum(SIGMA[i] * self._half_b * self.force_n[i] for i in range(4))
         self.yaw_residual_nm = yaw + self.lateral_moment_nm - u_phi
         self.yaw_saturated = abs(self.yaw_residual_nm) > max(10 * st.yaw_tolerance_nm, 1e-6)
-        self.wheel_saturated = [abs(self.force_n[i]) >= bound[i] * (1 - 1e-9) for i in range(4)]
+        self.wheel_saturated = [
+            avail[i] and abs(self.force_n[i]) >= bound[i] * (1 - 1e-9) for i in range(4)
+        ]
         return self.force_n

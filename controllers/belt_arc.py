@@ -170,6 +170,7 @@ class BeltArc:
         angle_rad: list[float],
         speed_radps: list[float],
         body_accel: tuple[float, float] | None = None,
+        hold: list[bool] | None = None,
     ) -> list[float]:
         """Returns the motor torques tau_mi (4,), N m, for the allocated forces.
 
@@ -182,6 +183,8 @@ class BeltArc:
             speed_radps: wheel speeds thetadot_i (4,) from the chosen encoder, rad/s.
             body_accel: (vdot_x m/s^2, omegadot rad/s^2) the chassis command asks for, used
                 when ``accel_reference="command"``; None: thetaddot_d from measured speeds.
+            hold: (4,) True for a wheel whose adaptation must not step (a wheel found to give
+                no torque: its error says nothing about its drive parameters); None: none.
         """
         gn, ts, r, k = self.gains, self.control_period_s, self._r, self._k
         c_th, k_r, w0 = gn.c_th_1ps, gn.k_r_nmsprad, gn.shaft_speed_scale_radps
@@ -258,6 +261,9 @@ class BeltArc:
             self.saturated[i] = abs(tau) > lim
             self.motor_torque_nm[i] = min(max(tau, -lim), lim)
             self.sliding_radps[i] = s_th
-            self.adaptation[i].update((-psi[0] * s_th, -psi[1] * s_th, -psi[2] * s_th, -s_th), ts)
+            if hold is None or not hold[i]:
+                self.adaptation[i].update(
+                    (-psi[0] * s_th, -psi[1] * s_th, -psi[2] * s_th, -s_th), ts
+                )
         self._started = True
         return self.motor_torque_nm

@@ -17,6 +17,8 @@ import numpy as np
 from ssmr_mj.controllers.allocation import AllocationSettings, ControlAllocation
 from ssmr_mj.controllers.belt_arc import BeltArc, BeltArcGains
 from ssmr_mj.controllers.chassis_arc import ChassisArc, ChassisArcGains
+from ssmr_mj.controllers.governor import GovernorSettings, ReferenceGovernor
+from ssmr_mj.controllers.wheel_check import WheelCheck, WheelCheckSettings
 from ssmr_mj.plants.observation import Observation
 from ssmr_mj.task.controller import ControlContext, Controller
 
@@ -73,12 +75,17 @@ class CoordinatedArcGains:
         belt: belt-drive ARC gains.
         fidelity: how this controller uses the chassis block (its tuning, anti-windup,
             lateral feed-forward).
+        wheel_check: the lost-wheel detector (torque residual) behind the re-allocation.
+        governor: the reference governor that slows the reference while the allocation
+            saturates (by default only once a wheel is lost).
     """
 
     chassis: ChassisArcGains = field(default_factory=ChassisArcGains)
     allocation: AllocationSettings = field(default_factory=AllocationSettings)
     belt: BeltArcGains = field(default_factory=BeltArcGains)
     fidelity: FidelitySettings = field(default_factory=FidelitySettings)
+    wheel_check: WheelCheckSettings = field(default_factory=WheelCheckSettings)
+    governor: GovernorSettings = field(default_factory=GovernorSettings)
 
 
 class CoordinatedArc(Controller):
@@ -126,13 +133,18 @@ class CoordinatedArc(Controller):
         self.belt = BeltArc(g.belt, rb, context.control_period_s)
         self._inv_k = 1.0 / rb.drive_ratio
         self._motor_encoder = g.belt.encoder == "motor"
+        self.wheel_check = WheelCheck(g.wheel_check)
+        self.governor = ReferenceGovernor(g.governor)
 
     def step(self, t: float, obs: Observation) -> np.ndarray:
         """Returns (4,) motor torques, N m (fl, fr, rl, rr) for the observation at t s."""
         if self._ctx is None:
             raise RuntimeError("CoordinatedArc.step before reset")
-        pos, vel, acc = self._ctx.trajectory.sample(t)
         alloc, fd = self.allocation, self.gains.fidelity
+        lost = self.wheel_check.update(obs.motor_torque_nm.tolist())
+        degraded = any(lost)
+        alloc.available = [not x for x in lost]
+        pos, vel, acc = self.governor.sample(self._ctx.trajectory, t, self._saturated, degraded)
         # the previous allocation's saturation: this step's cannot be known before u is made
         self.adaptation_frozen = fd.freeze_on_saturation and self._saturated
         lateral = sum(alloc.lateral_force_n) if fd.lateral_feedforward else None
@@ -157,14 +169,17 @@ class CoordinatedArc(Controller):
             speed = (obs.motor_speed_radps * self._inv_k).tolist()
         else:
             angle, speed = obs.wheel_angle_rad.tolist(), obs.wheel_speed_radps.tolist()
-        tau = self.belt.step(force, alloc.slip_mps, v_x, omega, angle, speed, body_accel)
+        tau = self.belt.step(
+            force, alloc.slip_mps, v_x, omega, angle, speed, body_accel, lost if degraded else None
+        )
+        self.wheel_check.commanded(tau)
         return np.array(tau)
 
     def notices(self) -> list[str]:
-        """Returns the belt ARC's encoder-fault detections and recoveries since the last call."""
+        """Returns the encoder and wheel fault detections and recoveries since the last call."""
         if self._ctx is None:
             return []
-        return self.belt.encoder_check.take_notices()
+        return self.belt.encoder_check.take_notices() + self.wheel_check.take_notices()
 
     def internals(self) -> dict[str, float | np.ndarray]:
         """Returns estimates, sliding variables, forces, references and saturation flags."""
@@ -191,4 +206,7 @@ class CoordinatedArc(Controller):
             "belt_sliding_radps": np.array(bt.sliding_radps),
             "drive_theta_hat": np.array([a.estimate for a in bt.adaptation]),
             "motor_saturated": np.array(bt.saturated, dtype=float),
+            "wheel_lost": np.array(self.wheel_check.lost, dtype=float),
+            "reference_scale": self.governor.scale,
+            "reference_lag_s": self.governor.lag_s,
         }

@@ -125,12 +125,13 @@ class EventPlant:
         flags = zip(self.events, self._started, self._ended, strict=True)
         return [event for event, started, ended in flags if started and not ended]
 
-    # --- internals -------------------------------------------------------------------------
-    def _record(self, t: float, message: str) -> None:
+    def record(self, t: float, message: str) -> None:
+        """Adds ``(t, message)`` to ``records`` and tells ``on_event`` (events, notices)."""
         self.records.append((t, message))
         if self.on_event is not None:
             self.on_event(t, message)
 
+    # --- internals -------------------------------------------------------------------------
     def _advance(self, t: float) -> None:
         """Starts and ends the events due at time ``t``."""
         target: Any = self._target
@@ -138,11 +139,11 @@ class EventPlant:
             if not self._started[index] and event.t_s <= t + _TIME_EPS_S:
                 self._started[index] = True
                 event.start(target)
-                self._record(t, f"event: {event.describe()}")
+                self.record(t, f"event: {event.describe()}")
             if self._started[index] and not self._ended[index] and event.end_s() <= t + _TIME_EPS_S:
                 self._ended[index] = True
                 event.end(target)
-                self._record(t, f"event ended: {event.kind}")
+                self.record(t, f"event ended: {event.kind}")
         if self._has_wrench:
             self._hold_wrench(target)
 

@@ -135,9 +135,6 @@ class ScenarioLog:
                 state_every=self.state_every,
             )
         self._recorder.on_step(t, obs, command, internals)
-        # What the controller itself detected (e.g. an encoder fault), on /events at t.
-        for message in self.built.controller.notices():
-            self.on_event(t, f"controller: {message}")
 
     def on_event(self, t_s: float, message: str) -> None:
         """Logs an event start or end on ``/events`` at simulation time ``t_s``, s."""

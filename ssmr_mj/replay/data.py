@@ -36,6 +36,9 @@ from ssmr_mj.robot.params import RobotParams
 from ssmr_mj.task.metrics import derived_series
 from ssmr_mj.task.record import RECORD_WIDTH, split
 
+EVENTS_TOPIC = "/events"
+"""The topic of fault events and controller notices (``foxglove.Log``)."""
+
 REPLAY_TOPIC = "/replay"
 """The bit-exact per-period channel the arrays come from."""
 
@@ -59,6 +62,7 @@ class RunData:
         metadata: metadata records by name (``run``, ``status``, ``recovery``...).
         record: the per-period record by name (``ssmr_mj.task.record.PERIOD_RECORD``: ``t_s``,
             ``pose``, ...), each also an attribute (``run.pose``).
+        events: (t_s, message) of every ``/events`` message (faults, controller notices).
         recorded_metrics: the metrics the run computed (``/metrics``), None if it did not
             complete.
     """
@@ -70,6 +74,7 @@ class RunData:
     metadata: dict[str, dict[str, str]]
     record: dict[str, np.ndarray]
     recorded_metrics: dict[str, float] | None
+    events: list[tuple[float, str]] = field(default_factory=list)
     _log: LogFile | None = field(default=None, repr=False)
 
     def __getattr__(self, name: str) -> np.ndarray:
@@ -141,7 +146,7 @@ def load_run(path: str | os.PathLike[str]) -> RunData:
         CorruptLogError: the file is damaged, or its content does not decode.
     """
     path = Path(path)
-    read = read_topics(path, (REPLAY_TOPIC, "/metrics"))
+    read = read_topics(path, (REPLAY_TOPIC, "/metrics", EVENTS_TOPIC))
     if REPLAY_TOPIC not in read.topics:
         raise LogFileError(f"{path}: not a run log of ssmr_mj.log.run (no {REPLAY_TOPIC})")
     topics = read.topics
@@ -166,6 +171,11 @@ def load_run(path: str | os.PathLike[str]) -> RunData:
                 for k, v in metrics_topic.messages[-1].items()
             }
         metadata = log.metadata()
+        events_topic = topics.get(EVENTS_TOPIC)
+        events = [
+            (m["timestamp"]["sec"] + m["timestamp"]["nsec"] / 1e9, m["message"])
+            for m in (events_topic.messages if events_topic is not None else [])
+        ]
     return RunData(
         path=path,
         truncated=read.truncated,
@@ -174,5 +184,6 @@ def load_run(path: str | os.PathLike[str]) -> RunData:
         metadata=metadata,
         record=columns,
         recorded_metrics=recorded,
+        events=events,
         _log=log,
     )

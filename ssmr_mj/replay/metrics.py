@@ -6,7 +6,7 @@ import math
 import os
 
 from ssmr_mj.replay.data import RunData, load_run
-from ssmr_mj.task.metrics import metrics_of_series
+from ssmr_mj.task.metrics import event_metrics, metrics_of_series
 
 
 def metrics_from_run(run: RunData) -> dict[str, float]:
@@ -14,9 +14,12 @@ def metrics_from_run(run: RunData) -> dict[str, float]:
 
     The inputs are the bit-exact per-period channels and ``run.json``'s robot and lookahead,
     arranged exactly as ``run_closed_loop`` arranges its own arrays, so a completed run's
-    result equals the metrics it printed (``==``, not approximately).
+    result equals the metrics it printed (``==``, not approximately). The event metrics come
+    from ``/events``, whose times are whole ns like ``event_metrics`` rounds them.
     """
-    return metrics_of_series(run.record, run.robot, run.lookahead_m)
+    metrics = metrics_of_series(run.record, run.robot, run.lookahead_m)
+    metrics.update(event_metrics(run.events))
+    return metrics
 
 
 def metrics_from_log(path: str | os.PathLike[str]) -> dict[str, float]:

@@ -40,7 +40,7 @@ from ssmr_mj.robot.params import RobotParams
 from ssmr_mj.run.runner import RunResult, StepCallback, run_closed_loop
 from ssmr_mj.scenario.core import Scenario
 from ssmr_mj.task.controller import Controller, Trajectory
-from ssmr_mj.task.metrics import METRIC_UNITS
+from ssmr_mj.task.metrics import METRIC_UNITS, event_metrics
 
 STATUS_COMPLETED = "completed"
 """The run reached its duration."""
@@ -240,9 +240,14 @@ def run_scenario(
                 start=built.start,
                 seed=built.seed,
                 controller_robot=built.controller_robot,
-                on_step=_chain(log.on_step if log is not None else None, on_step),
+                on_step=_chain(
+                    log.on_step if log is not None else None,
+                    _notices_to_events(built.controller, plant),
+                    on_step,
+                ),
                 record_internals=record_internals,
             )
+            outcome.result.metrics.update(event_metrics(plant.records))
             if log is not None:
                 log.on_finish(outcome.result)
         outcome.status = STATUS_COMPLETED
@@ -254,6 +259,20 @@ def run_scenario(
         outcome.events = list(plant.records)
     outcome.wall_s = time.perf_counter() - start_wall
     return outcome
+
+
+def _notices_to_events(controller: Controller, plant: EventPlant) -> StepCallback:
+    """Returns a step callback that records what the controller detected as run events.
+
+    The one place notices are collected: they join the faults' own records (the run's events,
+    its log's /events through ``plant.on_event``, and ``event_metrics``).
+    """
+
+    def collect(t: float, obs: Observation, command: np.ndarray, internals: dict) -> None:
+        for message in controller.notices():
+            plant.record(t, f"controller: {message}")
+
+    return collect
 
 
 def _chain(*callbacks: StepCallback | None) -> StepCallback | None:

@@ -17,6 +17,14 @@ Definitions (see docs/metrics.md for the why):
   regeneration), J; net work: the same without the max, J.
 - time at the torque limit: fraction of wheel-samples with |tau_mi| >= (1 - tol) tau_max, and
   fraction of samples where any wheel is there.
+- distance to the geometric path: the distance from o_z to the nearest point of the polyline
+  through the run's reference points, whatever its timing, m: ``path_error_rms`` /
+  ``path_error_max`` (a reference governor gives up timing to keep the path, so the timed e
+  no longer says whether the path was kept).
+- path coverage: the share of the path's length whose points o_z came within
+  ``PATH_TOLERANCE_M`` of at some time (1: the whole path was driven).
+- fault detection latency (``event_metrics``, from the run's events, not its series): the
+  time from a fault event's start to the controller's first detection notice after it, s.
 """
 
 from __future__ import annotations
@@ -29,6 +37,12 @@ import numpy as np
 
 from ssmr_mj.robot.params import CHI, SIGMA, RobotParams
 
+PATH_TOLERANCE_M = 0.05
+"""How close o_z must come to a point of the path for that point to count as covered, m."""
+
+_PATH_SEGMENT_M = 0.01
+"""Reference points closer than this along the path are thinned before the distance search."""
+
 PAPER_METRIC_KEYS = ("e_x_rms", "e_x_max", "e_y_rms", "e_y_max", "e_r_rms", "e_r_max")
 """The six columns of the paper's Tables 2 and 3."""
 
@@ -39,6 +53,76 @@ def _rms(x: np.ndarray) -> float:
 
 def _max_abs(x: np.ndarray) -> float:
     return float(np.max(np.abs(x))) if x.size else math.nan
+
+
+def path_metrics(
+    tracked_m: np.ndarray, path_m: np.ndarray, tolerance_m: float = PATH_TOLERANCE_M
+) -> tuple[np.ndarray, float]:
+    """Returns the distance of each tracked point to a polyline, and the polyline's coverage.
+
+    Args:
+        tracked_m: (n, 2) the tracked point o_z, m.
+        path_m: (k, 2) the path's points in order, m.
+        tolerance_m: a path point is covered if some o_z came this close, m.
+
+    Returns:
+        (distances (n,) m, coverage): coverage is the share of the path's length whose
+        points (every ``_PATH_SEGMENT_M`` or so) were covered; NaN for a path of no length.
+    """
+    tracked = np.asarray(tracked_m, float)
+    path = np.asarray(path_m, float)
+    steps = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    length = float(np.sum(steps))
+    if tracked.size == 0 or len(path) < 2 or length <= 0:
+        return np.full(len(tracked), np.nan), math.nan
+    stride = max(1, int(_PATH_SEGMENT_M / (length / len(steps))))
+    keep = np.unique(np.r_[np.arange(0, len(path), stride), len(path) - 1])
+    pts = path[keep]
+    a, seg = pts[:-1], np.diff(pts, axis=0)
+    seg2 = np.maximum(np.sum(seg * seg, axis=1), 1e-18)
+    dist = np.empty(len(tracked))
+    near = np.full(len(pts), np.inf)  # closest approach of o_z to each kept path point
+    for lo in range(0, len(tracked), 512):  # chunks: memory stays (512 x segments)
+        p = tracked[lo : lo + 512]
+        rel = p[:, None, :] - a[None, :, :]
+        u = np.clip(np.sum(rel * seg[None], axis=2) / seg2[None], 0.0, 1.0)
+        d = np.linalg.norm(rel - u[..., None] * seg[None], axis=2)
+        dist[lo : lo + 512] = np.min(d, axis=1)
+        to_pts = np.linalg.norm(p[:, None, :] - pts[None, :, :], axis=2)
+        near = np.minimum(near, np.min(to_pts, axis=0))
+    covered = near <= tolerance_m
+    seg_len = np.sqrt(seg2)
+    # a segment counts by the share of its two ends that were covered
+    share = 0.5 * (covered[:-1].astype(float) + covered[1:])
+    coverage = float(np.sum(seg_len * share) / np.sum(seg_len))
+    return dist, coverage
+
+
+def _is_detection(message: str) -> bool:
+    """Whether an event message is a controller's fault detection ("controller: x fault: y")."""
+    return message.startswith("controller: ") and " fault: " in message
+
+
+def event_metrics(events: list[tuple[float, str]]) -> dict[str, float]:
+    """Returns the fault detection latency of a run's events (NaN if nothing to measure).
+
+    Args:
+        events: (t_s, message) in time order: the faults' "event: ..." records and the
+            controller's "controller: ... fault: ..." notices (``run_scenario`` keeps both).
+
+    Returns:
+        ``fault_detection_latency_s``: from the first fault event to the first detection
+        after it, s; ``fault_detections``: how many detection notices the run has.
+    """
+    # in whole ns, as the log stores event times: a log re-scores to the same bits
+    faults = [round(t * 1e9) for t, m in events if m.startswith("event: ")]
+    found = [round(t * 1e9) for t, m in events if _is_detection(m)]
+    latency = math.nan
+    if faults:
+        after = [t for t in found if t >= faults[0]]
+        if after:
+            latency = (after[0] - faults[0]) / 1e9
+    return {"fault_detection_latency_s": latency, "fault_detections": float(len(found))}
 
 
 def derived_series(
@@ -171,6 +255,7 @@ def compute_metrics(
     duration = round(n * dt, 9)  # n samples one period apart, s
     tv = np.sum(np.abs(np.diff(tau, axis=0)), axis=0) if n > 1 else np.zeros(4)
     power = np.sum(tau * motor, axis=1)
+    path_dist, coverage = path_metrics(oz, od)
     lim = robot.motor_torque_limit_nm * (1.0 - torque_limit_tolerance)
     at_lim = np.abs(tau) >= lim
 
@@ -200,6 +285,9 @@ def compute_metrics(
         "net_work_j": float(np.sum(power) * dt),
         "torque_limit_fraction": float(np.mean(at_lim)) if n else math.nan,
         "torque_limit_any_fraction": float(np.mean(np.any(at_lim, axis=1))) if n else math.nan,
+        "path_error_rms": _rms(path_dist),
+        "path_error_max": _max_abs(path_dist),
+        "path_coverage": coverage,
     }
 
 
@@ -229,5 +317,10 @@ METRIC_UNITS = {
     "net_work_j": "J",
     "torque_limit_fraction": "1",
     "torque_limit_any_fraction": "1",
+    "path_error_rms": "m",
+    "path_error_max": "m",
+    "path_coverage": "1",
+    "fault_detection_latency_s": "s",
+    "fault_detections": "1",
 }
 """Unit of each metric."""

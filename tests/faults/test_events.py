@@ -316,7 +316,11 @@ def test_fault_scenario_runs_every_controller_to_the_end(name, controller):
     record = outcome_record(scenario, outcome)
     assert record["status"] == STATUS_COMPLETED, record["reason"]
     assert record["final_time_s"] == pytest.approx(2.5)
-    assert all(math.isfinite(v) for v in outcome.result.metrics.values() if v is not None)
+    metrics = outcome.result.metrics
+    # the latency is NaN by definition when nothing was detected (task/metrics.event_metrics)
+    detected = metrics["fault_detections"] > 0
+    assert math.isfinite(metrics["fault_detection_latency_s"]) == detected
+    assert all(math.isfinite(v) for k, v in metrics.items() if k != "fault_detection_latency_s")
     starts = [(t, m) for t, m in record["events"] if m.startswith("event: ")]
     assert len(starts) == len(original.events)
     for (t, message), event in zip(starts, scenario.events, strict=True):
