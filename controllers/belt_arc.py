@@ -218,7 +218,7 @@ class BeltArc:
                 ref_a[i] = angle_rad[i]
                 ref_acc[i] = 0.0
             ref_w[i] = wd
-            if not check.update(i, angle_rad[i], wd):
+            if not check.update(i, angle_rad[i], wd, speed_radps[i]):
                 # Bad reading: feed-forward only, thetadot_d standing in for the measurement;
                 # no feedback and no adaptation step, so nothing integrates the bad reading.
                 psi = (

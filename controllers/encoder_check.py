@@ -1,11 +1,14 @@
 """Plausibility check of the encoder reading the belt ARC closes on (docs/controllers.md).
 
 A reading is bad when it is frozen while the reference wheel speed is clearly non-zero for
-``frozen_periods`` consecutive control periods, or when it moves by more than the motor can
-turn in one period. While a wheel's reading is bad the belt ARC runs that wheel on
-feed-forward only (adaptation frozen, no feedback); it is good again after ``good_periods``
-consecutive periods in which it moves with the reference, and the belt ARC then
-re-synchronises the wheel's error state from that reading (docs/controllers.md, "Encoder faults").
+``frozen_periods`` consecutive control periods, when it moves by more than the motor can
+turn in one period, or when over the last ``stall_periods`` its angle moved much less than
+its own speed reading says (a held reading with noise on top is never exactly frozen, but
+its angle does not advance while its held speed says it should). While a wheel's reading is
+bad the belt ARC runs that wheel on feed-forward only (adaptation frozen, no feedback); it
+is good again after ``good_periods`` consecutive periods in which it moves with the
+reference, and the belt ARC then re-synchronises the wheel's error state from that reading
+(docs/controllers.md, "Encoder faults").
 """
 
 from __future__ import annotations
@@ -37,6 +40,17 @@ class EncoderCheckSettings:
             (k = 40, T_s = 10 ms: 0.785 rad). The fastest healthy reading measured on the
             library is 0.44 rad in one period (s-split-mu, a wheel spinning on ice at 44
             rad/s); 6000 rpm (0.157 rad) would flag the nominal S path (0.18 rad).
+        stall_periods: W: the window of the stall test, periods (10: 0.1 s at 100 Hz).
+        stall_fraction: a reading is stalled when its angle's net move over the window is
+            below this fraction of the integral of its own speed reading (same sign). 0.25: a
+            live encoder's angle is that integral (within discretisation, a few mrad), a held
+            one with noise on top does not move. The encoder is checked against itself, not
+            against a model: against the reference or the chassis motion, live wheels short
+            of torque or grip, and the inner wheels of skid turns, were flagged.
+        stall_min_motion_rad: the test runs only when the speed integral is at least this
+            over the window, rad. 0.2 (2 rad/s, 15 cm/s at the rim): then 0.01 rad of angle
+            noise is 3.5 sigma short of the 0.05 rad threshold, so it cannot flag a live
+            reading; slower, a held reading is caught by the frozen test if exact.
         good_periods: a bad reading is good again after this many consecutive plausible
             periods (no jump, and moving with the reference, see below). 2: the return of a
             held reading is itself a jump; the next two moves show it is live.
@@ -49,6 +63,9 @@ class EncoderCheckSettings:
 
     enabled: bool = True
     frozen_periods: int = 3
+    stall_periods: int = 10
+    stall_fraction: float = 0.25
+    stall_min_motion_rad: float = 0.2
     frozen_tolerance_rad: float = 1e-9
     min_reference_speed_radps: float = 0.5
     motor_speed_limit_radps: float = 3141.6
@@ -57,8 +74,12 @@ class EncoderCheckSettings:
 
     def __post_init__(self) -> None:
         """Rejects counts below 1 and non-positive limits."""
-        if self.frozen_periods < 1 or self.good_periods < 1:
-            raise ConfigError("belt gains.encoder_check: frozen_periods, good_periods >= 1")
+        if self.frozen_periods < 1 or self.good_periods < 1 or self.stall_periods < 1:
+            raise ConfigError(
+                "belt gains.encoder_check: frozen_periods, good_periods, stall_periods >= 1"
+            )
+        if not 0 < self.stall_fraction < 1:
+            raise ConfigError("belt gains.encoder_check: stall_fraction must be in (0, 1)")
         if not (self.motor_speed_limit_radps > 0 and self.min_reference_speed_radps > 0):
             raise ConfigError(
                 "belt gains.encoder_check: motor_speed_limit_radps, min_reference_speed_radps > 0"
@@ -89,18 +110,32 @@ class EncoderCheck:
         self._last: list[float | None] = [None] * 4
         self._frozen = [0] * 4
         self._good = [0] * 4
+        # the last stall_periods moves of reading and reference (rings), and their sums
+        w = self.settings.stall_periods
+        self._moves = [[0.0] * w for _ in range(4)]
+        self._integral = [[0.0] * w for _ in range(4)]
+        self._last_speed = [math.nan] * 4
+        self._filled = [0] * 4
         self.bad = [False] * 4
         self.resynced = [False] * 4
         self.pending: list[str] = []
         self.detections = 0
 
-    def update(self, i: int, angle_rad: float, reference_speed_radps: float) -> bool:
+    def update(
+        self,
+        i: int,
+        angle_rad: float,
+        reference_speed_radps: float,
+        speed_radps: float | None = None,
+    ) -> bool:
         """Checks wheel ``i``'s new reading; returns True if the loop may use it.
 
         Args:
             i: wheel index (fl, fr, rl, rr).
             angle_rad: the encoder angle at the wheel, rad.
             reference_speed_radps: thetadot_di, rad/s.
+            speed_radps: the same encoder's speed reading at the wheel, rad/s (the stall test
+                compares the angle with its integral); None: no stall test.
         """
         st = self.settings
         self.resynced[i] = False
@@ -112,8 +147,12 @@ class EncoderCheck:
         still = abs(step) <= st.frozen_tolerance_rad
         must_move = abs(reference_speed_radps) >= st.min_reference_speed_radps
         name = WHEELS[i]
+        expected = reference_speed_radps * self._period_s
         if not self.bad[i]:
             self._frozen[i] = self._frozen[i] + 1 if still and must_move else 0
+            speed = math.nan if speed_radps is None else speed_radps
+            last_speed, self._last_speed[i] = self._last_speed[i], speed
+            moved, says = self._window(i, step, 0.5 * (speed + last_speed) * self._period_s)
             reason = None
             if jump:
                 reason = f"jump of {step:+.3f} rad in one period (bound {self.jump_bound_rad:.3f})"
@@ -122,15 +161,19 @@ class EncoderCheck:
                     f"frozen for {self._frozen[i]} periods at thetadot_d "
                     f"{reference_speed_radps:+.2f} rad/s"
                 )
+            elif self._stalled(moved, says):
+                reason = (
+                    f"stalled: angle moved {moved:+.3f} rad in {st.stall_periods} periods, "
+                    f"its speed reading says {says:+.3f} rad"
+                )
             if reason is not None:
                 self.bad[i] = True
-                self._good[i] = self._frozen[i] = 0
+                self._good[i] = self._frozen[i] = self._filled[i] = 0
                 self.detections += 1
                 self.pending.append(
                     f"encoder fault: {name} {reason}; belt loop on feed-forward, adaptation held"
                 )
             return not self.bad[i]
-        expected = reference_speed_radps * self._period_s
         follows = step * math.copysign(1.0, expected) >= st.recovery_motion_fraction * abs(expected)
         plausible = not jump and (follows if must_move else True)
         self._good[i] = self._good[i] + 1 if plausible else 0
@@ -140,6 +183,26 @@ class EncoderCheck:
             self._good[i] = 0
             self.pending.append(f"encoder recovered: {name} plausible again, re-synchronised")
         return not self.bad[i]
+
+    def _window(self, i: int, step: float, integral: float) -> tuple[float, float]:
+        """Adds this period's moves; returns the window's (angle, speed integral) net moves.
+
+        Both are 0 until the window is full (after a reset or a detection).
+        """
+        w = self.settings.stall_periods
+        slot = self._filled[i] % w
+        self._moves[i][slot], self._integral[i][slot] = step, integral
+        self._filled[i] += 1
+        if self._filled[i] < w:
+            return 0.0, 0.0
+        return math.fsum(self._moves[i]), math.fsum(self._integral[i])
+
+    def _stalled(self, moved: float, wanted: float) -> bool:
+        """Whether a net move falls short of ``wanted`` (large enough to judge) by the fraction."""
+        st = self.settings
+        if not abs(wanted) >= st.stall_min_motion_rad:  # also False for NaN (no speed given)
+            return False
+        return moved * math.copysign(1.0, wanted) < st.stall_fraction * abs(wanted)
 
     def take_notices(self) -> list[str]:
         """Returns the notices since the last call and forgets them."""
