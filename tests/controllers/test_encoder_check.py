@@ -146,3 +146,42 @@ def test_resync_is_bumpless():
     assert _resync_step_nm(["controller.gains.belt.encoder_check.enabled=false"]) > (
         MAX_RESYNC_STEP_NM
     )
+
+
+def test_a_held_reading_with_noise_on_top_is_detected_as_stalled():
+    # held angle and speed (10 rad/s), with 0.01 rad / 0.5 rad/s of noise: never exactly frozen
+    rng = np.random.default_rng(3)
+    check = _check()
+    angle = _moving(check, 50)
+    window = EncoderCheckSettings().stall_periods
+    results = []
+    for _ in range(window + 2):
+        noisy = angle + 0.01 * rng.standard_normal()
+        results.append(check.update(0, noisy, 10.0, 10.0 + 0.5 * rng.standard_normal()))
+    assert False in results
+    # the window still holds live moves at first; it is full of held ones by `window` periods
+    assert results.index(False) <= window
+    [notice] = check.take_notices()
+    assert "stalled" in notice
+
+
+def test_a_live_reading_slower_than_its_reference_is_not_stalled():
+    # a wheel short of torque lags its reference: its angle still integrates its own speed
+    check = _check()
+    angle = 0.0
+    for _ in range(300):
+        angle += 2.0 * TS
+        assert check.update(0, angle, 10.0, 2.0)
+    assert check.detections == 0
+
+
+def test_held_encoder_with_noise_is_ridden_through_on_both_plants():
+    for plant in ("mujoco", "reference"):
+        scenario = load_scenario(
+            "s-encoder-held-noise",
+            [f"plant={plant}", "duration_s=3", "events[0].t_s=1.5", "events[1].t_s=1.5"],
+        )
+        outcome = run_scenario(scenario)
+        found = [t for t, m in outcome.events if "encoder fault: rl stalled" in m]
+        assert len(found) == 1 and 1.5 < found[0] < 1.6, outcome.events
+        assert outcome.result.metrics["e_pos_rms"] < 5e-3

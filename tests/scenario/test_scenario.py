@@ -361,7 +361,10 @@ def test_cli_run_scenario_prints_events_and_metrics(capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["status"] == "completed" and out["scenario"] == "s-lost-wheel"
     assert "log" not in out
-    assert out["events"] == [[pytest.approx(0.5), "event: wheel_torque_loss wheel=fl, factor=0.0"]]
+    # the fault, then the controller's detection of it three periods later
+    assert out["events"][0] == [pytest.approx(0.5), "event: wheel_torque_loss wheel=fl, factor=0.0"]
+    assert out["events"][1][0] == pytest.approx(0.53)
+    assert out["events"][1][1].startswith("controller: wheel fault: fl gives no torque")
     assert (
         out["e_x_rms"] > 0
         and out["run_id"]
