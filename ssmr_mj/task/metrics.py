@@ -43,6 +43,9 @@ PATH_TOLERANCE_M = 0.05
 _PATH_SEGMENT_M = 0.01
 """Reference points closer than this along the path are thinned before the distance search."""
 
+_COARSE_STRIDE = 5
+"""Every this many thinned vertices pick the neighbourhood searched exactly (5 cm apart)."""
+
 PAPER_METRIC_KEYS = ("e_x_rms", "e_x_max", "e_y_rms", "e_y_max", "e_r_rms", "e_r_max")
 """The six columns of the paper's Tables 2 and 3."""
 
@@ -60,14 +63,20 @@ def path_metrics(
 ) -> tuple[np.ndarray, float]:
     """Returns the distance of each tracked point to a polyline, and the polyline's coverage.
 
+    The path is thinned to segments of about ``_PATH_SEGMENT_M``; each tracked point's nearest
+    vertex among every ``_COARSE_STRIDE``-th one picks the neighbourhood whose segments are
+    searched exactly. That is exact whenever the nearest segment lies within that
+    neighbourhood, which holds for distances below the coarse spacing (5 cm); farther off
+    (a lost run) it can overestimate by a fraction of the spacing.
+
     Args:
         tracked_m: (n, 2) the tracked point o_z, m.
         path_m: (k, 2) the path's points in order, m.
-        tolerance_m: a path point is covered if some o_z came this close, m.
+        tolerance_m: a segment is covered if some o_z came this close, m.
 
     Returns:
         (distances (n,) m, coverage): coverage is the share of the path's length whose
-        points (every ``_PATH_SEGMENT_M`` or so) were covered; NaN for a path of no length.
+        segments were covered; NaN for a path of no length.
     """
     tracked = np.asarray(tracked_m, float)
     path = np.asarray(path_m, float)
@@ -76,26 +85,26 @@ def path_metrics(
     if tracked.size == 0 or len(path) < 2 or length <= 0:
         return np.full(len(tracked), np.nan), math.nan
     stride = max(1, int(_PATH_SEGMENT_M / (length / len(steps))))
-    keep = np.unique(np.r_[np.arange(0, len(path), stride), len(path) - 1])
-    pts = path[keep]
+    pts = path[np.unique(np.r_[np.arange(0, len(path), stride), len(path) - 1])]
     a, seg = pts[:-1], np.diff(pts, axis=0)
     seg2 = np.maximum(np.sum(seg * seg, axis=1), 1e-18)
+    n_seg = len(seg)
+    coarse = pts[::_COARSE_STRIDE]
+    offsets = np.arange(-_COARSE_STRIDE, _COARSE_STRIDE)
     dist = np.empty(len(tracked))
-    near = np.full(len(pts), np.inf)  # closest approach of o_z to each kept path point
-    for lo in range(0, len(tracked), 512):  # chunks: memory stays (512 x segments)
-        p = tracked[lo : lo + 512]
-        rel = p[:, None, :] - a[None, :, :]
-        u = np.clip(np.sum(rel * seg[None], axis=2) / seg2[None], 0.0, 1.0)
-        d = np.linalg.norm(rel - u[..., None] * seg[None], axis=2)
-        dist[lo : lo + 512] = np.min(d, axis=1)
-        to_pts = np.linalg.norm(p[:, None, :] - pts[None, :, :], axis=2)
-        near = np.minimum(near, np.min(to_pts, axis=0))
-    covered = near <= tolerance_m
+    covered = np.zeros(n_seg, bool)
+    for lo in range(0, len(tracked), 1024):  # chunks: memory stays (1024 x coarse vertices)
+        p = tracked[lo : lo + 1024]
+        d2 = np.sum(np.square(p[:, None, :] - coarse[None, :, :]), axis=2)
+        near = np.argmin(d2, axis=1) * _COARSE_STRIDE
+        cand = np.clip(near[:, None] + offsets[None, :], 0, n_seg - 1)  # (m, 2 stride)
+        rel = p[:, None, :] - a[cand]
+        u = np.clip(np.sum(rel * seg[cand], axis=2) / seg2[cand], 0.0, 1.0)
+        d = np.linalg.norm(rel - u[..., None] * seg[cand], axis=2)
+        dist[lo : lo + 1024] = np.min(d, axis=1)
+        covered[cand[d <= tolerance_m]] = True
     seg_len = np.sqrt(seg2)
-    # a segment counts by the share of its two ends that were covered
-    share = 0.5 * (covered[:-1].astype(float) + covered[1:])
-    coverage = float(np.sum(seg_len * share) / np.sum(seg_len))
-    return dist, coverage
+    return dist, float(np.sum(seg_len[covered]) / np.sum(seg_len))
 
 
 def _is_detection(message: str) -> bool:
