@@ -9,7 +9,10 @@ between two HTML comments in its file (invisible in rendered Markdown)::
     <!-- end generated: robot-params -->
 
 ``python -m ssmr_mj.docs_tables`` rewrites the tables in place; ``--check`` only reports the
-stale ones (exit code 1). ``tests/robot/test_params_docs.py`` fails when a committed table is stale.
+stale ones (exit code 1). ``--faults RESULTS_CSV`` also writes docs/results.md's fault table
+from a ``ssmr batch faults`` run (``ssmr_mj.batch.fault_table``; the batch takes minutes, so
+the plain command leaves that table alone). ``tests/robot/test_params_docs.py`` fails when a
+committed table is stale.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from ssmr_mj.batch.fault_table import fault_table, read_rows
 from ssmr_mj.robot import model as robot_model
 from ssmr_mj.robot import names
 from ssmr_mj.robot.params import (
@@ -249,6 +253,9 @@ TABLES: dict[str, tuple[str, Callable[[], str]]] = {
 }
 """Table name -> (file under the repository root, the function that writes it)."""
 
+FAULT_TABLE = ("faults", "docs/results.md")
+"""The fault table's name and file (written from a batch's results.csv, ``--faults``)."""
+
 
 # --------------------------------------------------------------------------------------------
 # the files
@@ -306,10 +313,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m ssmr_mj.docs_tables", description=__doc__)
     parser.add_argument("--check", action="store_true", help="only report stale tables")
     parser.add_argument("--root", type=Path, default=REPO_ROOT, help="repository root")
+    parser.add_argument(
+        "--faults", type=Path, metavar="RESULTS_CSV", help="results.csv of `ssmr batch faults`"
+    )
     args = parser.parse_args(argv)
-    stale = stale_tables(args.root, write=not args.check)
-    for name in stale:
-        relative = TABLES[name][0]
+    stale = [(TABLES[n][0], n) for n in stale_tables(args.root, write=not args.check)]
+    if args.faults is not None:
+        name, relative = FAULT_TABLE
+        path = args.root / relative
+        try:
+            table = fault_table(read_rows(args.faults))
+        except (OSError, KeyError, ValueError) as error:
+            print(f"python -m ssmr_mj.docs_tables: error: {args.faults}: {error}", file=sys.stderr)
+            return 2
+        text = path.read_text(encoding="utf-8")
+        if committed_table(text, name) != table:
+            stale.append((relative, name))
+            if not args.check:
+                path.write_text(replace_table(text, name, table), encoding="utf-8")
+    for relative, name in stale:
         print(f"{relative}: table {name} {'is stale' if args.check else 'rewritten'}")
     return 1 if stale and args.check else 0
 

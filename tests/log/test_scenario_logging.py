@@ -53,8 +53,10 @@ def test_scenario_run_logs_its_fault_on_events_at_its_time(tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     log = open_log(out["log"])
     assert Path(out["log"]).parent == tmp_path and not log.truncated
-    [(t_ns, message)] = _scenario_events(out["log"])
+    # the fault, then the controller's detection of it (three periods later)
+    (t_ns, message), (t_found_ns, found) = _scenario_events(out["log"])
     assert message == "event: wheel_torque_loss wheel=fl, factor=0.0"
+    assert found.startswith("controller: wheel fault: fl") and t_found_ns - t_ns == 30_000_000
     assert t_ns == round(out["events"][0][0] * 1e9) and abs(t_ns - 500_000_000) < 10
     meta = log.metadata()
     assert meta["run"]["run_id"] == out["run_id"] and meta["status"]["status"] == "completed"
@@ -73,7 +75,10 @@ def test_batch_logs_replay_to_the_tables_metrics_exactly(batch_out, capsys):
         assert replayed["equal_to_recorded"] is True
         row = rows[record["run_id"]]
         for key in record["metrics"]:
-            assert replayed[key] == float(row[key]), key
+            if row[key] == "":  # NaN: no value (e.g. no fault detected, no latency)
+                assert record["metrics"][key] is None and replayed[key] is None, key
+            else:
+                assert replayed[key] == float(row[key]), key
         events = [(round(t * 1e9), m) for t, m in record["events"]]
         assert _scenario_events(path) == events
     assert all(r["events"] for r in report.records)
