@@ -24,7 +24,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from ssmr_mj.batch.fault_table import fault_table, read_rows
+from ssmr_mj.batch.fault_table import effort_table, fault_table, read_rows
 from ssmr_mj.robot import model as robot_model
 from ssmr_mj.robot import names
 from ssmr_mj.robot.params import (
@@ -253,8 +253,11 @@ TABLES: dict[str, tuple[str, Callable[[], str]]] = {
 }
 """Table name -> (file under the repository root, the function that writes it)."""
 
-FAULT_TABLE = ("faults", "docs/results.md")
-"""The fault table's name and file (written from a batch's results.csv, ``--faults``)."""
+FAULT_TABLES: dict[str, tuple[str, Callable[[list[dict[str, str]]], str]]] = {
+    "faults": ("docs/results.md", fault_table),
+    "fault-effort": ("docs/results.md", effort_table),
+}
+"""The fault batch's tables: name -> (file, writer of a results.csv's rows), for ``--faults``."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -319,18 +322,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     stale = [(TABLES[n][0], n) for n in stale_tables(args.root, write=not args.check)]
     if args.faults is not None:
-        name, relative = FAULT_TABLE
-        path = args.root / relative
         try:
-            table = fault_table(read_rows(args.faults))
+            rows = read_rows(args.faults)
+            made = {name: make(rows) for name, (_, make) in FAULT_TABLES.items()}
         except (OSError, KeyError, ValueError) as error:
             print(f"python -m ssmr_mj.docs_tables: error: {args.faults}: {error}", file=sys.stderr)
             return 2
-        text = path.read_text(encoding="utf-8")
-        if committed_table(text, name) != table:
-            stale.append((relative, name))
-            if not args.check:
-                path.write_text(replace_table(text, name, table), encoding="utf-8")
+        for name, table in made.items():
+            relative = FAULT_TABLES[name][0]
+            path = args.root / relative
+            text = path.read_text(encoding="utf-8")
+            if committed_table(text, name) != table:
+                stale.append((relative, name))
+                if not args.check:
+                    path.write_text(replace_table(text, name, table), encoding="utf-8")
     for relative, name in stale:
         print(f"{relative}: table {name} {'is stale' if args.check else 'rewritten'}")
     return 1 if stale and args.check else 0

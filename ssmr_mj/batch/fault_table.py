@@ -78,6 +78,37 @@ def fault_table(rows: Sequence[dict[str, str]]) -> str:
     return "\n".join(lines)
 
 
+def effort_table(rows: Sequence[dict[str, str]]) -> str:
+    """Returns the torque effort of a fault batch, one row per scenario.
+
+    Cells, each kinematics / dynamics / proposed: motor-torque total variation per second
+    (N m/s), share of wheel-samples at the torque limit, and motor energy (J).
+
+    Args:
+        rows: the batch's results.csv rows (one plant).
+    """
+    by = {(r["scenario"], r["controller"]): r for r in rows}
+    scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
+    columns = (
+        ("torque_tv_per_s", "torque TV (N m/s)", _number),
+        ("torque_limit_fraction", "at limit", lambda v: f"{v:.1%}"),
+        ("energy_j", "energy (J)", lambda v: f"{v:.0f}"),
+    )
+    header = ["scenario", *(title for _, title, _ in columns)]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for name in scenarios:
+        cells = [name]
+        for key, _, fmt in columns:
+            values = []
+            for controller, _ in CONTROLLER_COLUMNS:
+                row = by.get((name, controller))
+                ok = row is not None and row["status"] == "completed"
+                values.append(fmt(_float(row[key])) if ok else "-")
+            cells.append(" / ".join(values))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def read_rows(path: Path) -> list[dict[str, str]]:
     """Returns the rows of a results.csv."""
     with path.open(newline="", encoding="utf-8") as handle:
