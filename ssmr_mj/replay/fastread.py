@@ -104,9 +104,7 @@ def _decode(times: list[int], bodies: list[bytes], parse: bool = True) -> TopicD
     return TopicData(t_ns, messages)
 
 
-def _read_indexed(
-    path: Path, topics: set[str], undecoded: set[str]
-) -> dict[str, TopicData] | None:
+def _read_indexed(path: Path, topics: set[str], undecoded: set[str]) -> dict[str, TopicData] | None:
     handle, size = open_for_reading(path)
     with handle:
         summary = make_reader(handle).get_summary()
