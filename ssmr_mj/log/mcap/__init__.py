@@ -10,6 +10,8 @@ imports MuJoCo.
 from __future__ import annotations
 
 import importlib
+import sys
+import types
 from typing import Any
 
 _NAMES = {
@@ -20,7 +22,6 @@ _NAMES = {
     "TopicStats": "reader",
     "open_log": "reader",
     "RecoveryReport": "recover",
-    "recover": "recover",
     "recover_log": "recover",
     "LogLevel": "writer",
     "RunLogger": "writer",
@@ -33,7 +34,7 @@ _NAMES = {
 }
 """Public name -> the submodule that defines it."""
 
-__all__ = sorted(_NAMES)
+__all__ = sorted([*_NAMES, "recover"])
 
 
 def __getattr__(name: str) -> Any:
@@ -41,3 +42,21 @@ def __getattr__(name: str) -> Any:
     if module is None:
         raise AttributeError(f"module 'ssmr_mj.log.mcap' has no attribute {name!r}")
     return getattr(importlib.import_module(f"ssmr_mj.log.mcap.{module}"), name)
+
+
+class _Package(types.ModuleType):
+    """This package, whose ``recover`` stays the function of its submodule ``recover``."""
+
+    @property
+    def recover(self) -> Any:
+        """``ssmr_mj.log.mcap.recover.recover``, imported on first use."""
+        return importlib.import_module(f"{__name__}.recover").recover
+
+    @recover.setter
+    def recover(self, value: Any) -> None:
+        # Importing the submodule sets the package's attribute of the same name to it; the
+        # function keeps the name (as when this package imported everything up front).
+        del value
+
+
+sys.modules[__name__].__class__ = _Package
