@@ -102,7 +102,12 @@ def path_metrics(
     if tracked.size == 0 or len(path) < 2 or length <= 0:
         return np.full(len(tracked), np.nan), math.nan
     stride = max(1, int(_PATH_SEGMENT_M / (length / len(steps))))
-    pts = path[np.unique(np.r_[np.arange(0, len(path), stride), len(path) - 1])]
+    # every stride-th vertex and the last (what np.unique of both gives, without the
+    # numpy.ma import np.unique costs on its first call: ssmr replay --metrics)
+    keep = np.arange(0, len(path), stride)
+    if keep[-1] != len(path) - 1:
+        keep = np.r_[keep, len(path) - 1]
+    pts = path[keep]
     a, seg = pts[:-1], np.diff(pts, axis=0)
     seg2 = np.maximum(np.sum(seg * seg, axis=1), 1e-18)
     n_seg = len(seg)
