@@ -112,12 +112,17 @@ def path_metrics(
     seg2 = np.maximum(np.sum(seg * seg, axis=1), 1e-18)
     n_seg = len(seg)
     coarse = pts[::_COARSE_STRIDE]
+    coarse_x, coarse_y = coarse[:, 0].copy(), coarse[:, 1].copy()
     offsets = np.arange(-_COARSE_STRIDE, _COARSE_STRIDE)
     dist = np.empty(len(tracked))
     covered = np.zeros(n_seg, bool)
     for lo in range(0, len(tracked), 1024):  # chunks: memory stays (1024 x coarse vertices)
         p = tracked[lo : lo + 1024]
-        d2 = np.sum(np.square(p[:, None, :] - coarse[None, :, :]), axis=2)
+        # np.sum(np.square(p[:, None, :] - coarse), axis=2), bit for bit, without numpy's
+        # slow reduction over an axis of two (3x the whole path_metrics on a long run)
+        dx = p[:, 0, None] - coarse_x[None, :]
+        dy = p[:, 1, None] - coarse_y[None, :]
+        d2 = dx * dx + dy * dy
         near = np.argmin(d2, axis=1) * _COARSE_STRIDE
         cand = np.clip(near[:, None] + offsets[None, :], 0, n_seg - 1)  # (m, 2 stride)
         rel = p[:, None, :] - a[cand]
