@@ -4,8 +4,10 @@ Output folder::
 
     <out>/manifest.json        what ran, where, how, with which status (written first and last)
     <out>/results.csv          one row per run: labels, status, reason, every metric (bit-exact)
-    <out>/results.md           the same with the paper's metrics, for reading
-    <out>/plots/<metric>.png   error distributions per scenario and controller
+    <out>/results.md           the same with the paper's metrics, for reading, and the runs of
+                               the paper's setting beside its Tables 2 and 3
+    <out>/plots/scenario-<name>.png, <metric>.png   the controllers side by side (+ .json:
+                               exactly what is drawn)
     <out>/runs/<run_id>.json   each run's record
     <out>/logs/<run_id>.mcap   each run's log (written by the worker)
     <out>/.batch.lock          held (flock) while a batch runs there: one batch at a time
@@ -44,8 +46,10 @@ from ssmr_mj.batch.executors import (
     warm_up_process_pool,
 )
 from ssmr_mj.batch.expand import RunTask, expand_batch
+from ssmr_mj.batch.figures import write_figures
 from ssmr_mj.batch.outdir import BatchOutputError, check_out_dir, claim_out_dir
-from ssmr_mj.batch.outputs import write_csv, write_manifest, write_markdown, write_plots
+from ssmr_mj.batch.outputs import write_csv, write_manifest, write_markdown
+from ssmr_mj.batch.paper_table import paper_runs, paper_section
 from ssmr_mj.batch.signals import BatchInterrupted, termination_signals
 from ssmr_mj.batch.spec import BatchSpec
 from ssmr_mj.batch.worker import run_task
@@ -353,8 +357,11 @@ def _write_outputs(
         "markdown": out / "results.md",
     }
     write_csv(files["csv"], records, labels)
-    write_markdown(files["markdown"], records, labels, title=f"Batch {batch.name}")
-    files["plots"] = write_plots(out / "plots", records, labels)
+    paper = paper_section(paper_runs(tasks, records))
+    write_markdown(
+        files["markdown"], records, labels, title=f"Batch {batch.name}", sections=[paper]
+    )
+    files["plots"] = write_figures(out / "plots", batch, tasks, records)
     return files
 
 

@@ -1,9 +1,9 @@
-"""What a batch writes: the manifest (JSON), the results table (CSV, Markdown), summary plots.
+"""What a batch writes: the manifest (JSON) and the results table (CSV, Markdown).
 
 Every file is written atomically (``<name>.part``, then a rename), so a killed batch leaves
 either the previous version or the new one, never half a file. The table holds only what the
 runs compute (no wall-clock times), so the same batch gives the same table byte for byte on
-every backend and after ``--resume``.
+every backend and after ``--resume``. The figures are ``ssmr_mj.batch.figures``'.
 """
 
 from __future__ import annotations
@@ -12,16 +12,12 @@ import csv
 import io
 import json
 import math
-import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from ssmr_mj.run.scenario_run import STATUS_COMPLETED, write_text_atomic
 from ssmr_mj.task.metrics import METRIC_UNITS, PAPER_METRIC_KEYS
-
-PLOT_METRICS = ("e_pos_rms", "e_x_rms", "e_y_rms", "e_r_rms")
-"""Metrics drawn in the summary plots, one figure each."""
 
 MARKDOWN_METRICS = (*PAPER_METRIC_KEYS, "e_pos_rms", "e_pos_max")
 """Metric columns of the Markdown table (the CSV has them all)."""
@@ -99,9 +95,22 @@ def _fmt(value: Any) -> str:
 
 
 def write_markdown(
-    path: Path, records: Sequence[dict], labels: Sequence[dict], *, title: str
+    path: Path,
+    records: Sequence[dict],
+    labels: Sequence[dict],
+    *,
+    title: str,
+    sections: Sequence[str] = (),
 ) -> None:
-    """Writes the results table as Markdown: one row per run, the paper's metrics, status."""
+    """Writes the results table as Markdown: one row per run, the paper's metrics, status.
+
+    Args:
+        path: the ``results.md`` file.
+        records: the run records, in table order.
+        labels: their labels, in the same order.
+        title: the heading.
+        sections: more Markdown after the table (e.g. ``paper_table.paper_section``).
+    """
     extra = label_columns(labels)
     metrics = [k for k in MARKDOWN_METRICS if k in metric_columns(records)]
     units = [f"{k} ({METRIC_UNITS.get(k, '')})" for k in metrics]
@@ -127,89 +136,10 @@ def write_markdown(
     for record in records:
         counts[record.get("status", "?")] = counts.get(record.get("status", "?"), 0) + 1
     lines += ["", "Runs: " + ", ".join(f"{n} {s}" for s, n in sorted(counts.items())), ""]
+    lines += [section for section in sections if section]
     write_text_atomic(path, "\n".join(lines))
 
 
 def write_manifest(path: Path, manifest: dict[str, Any]) -> None:
     """Writes the manifest JSON atomically."""
     write_text_atomic(path, json.dumps(manifest, indent=1, allow_nan=False) + "\n")
-
-
-def write_plots(out_dir: Path, records: Sequence[dict], labels: Sequence[dict]) -> list[Path]:
-    """Writes one figure per metric of ``PLOT_METRICS``; returns the files.
-
-    Each shows the metric's distribution per scenario and controller: the runs as points, and
-    a box where there are at least three.
-    """
-    os.environ.setdefault("MPLBACKEND", "Agg")
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    done = [
-        (r, lab)
-        for r, lab in zip(records, labels, strict=True)
-        if r.get("status") == STATUS_COMPLETED
-    ]
-    scenarios = list(dict.fromkeys(lab["scenario"] for _, lab in done))
-    controllers = list(dict.fromkeys(lab["controller"] for _, lab in done))
-    files: list[Path] = []
-    if not done:
-        return files
-    out_dir.mkdir(parents=True, exist_ok=True)
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    width = 0.8 / max(1, len(controllers))
-    for metric in PLOT_METRICS:
-        labelled: set[str] = set()
-        fig, ax = plt.subplots(figsize=(max(6.0, 1.2 * len(scenarios) * len(controllers)), 4.5))
-        drawn = False
-        for ci, controller in enumerate(controllers):
-            for si, scenario in enumerate(scenarios):
-                values = [
-                    r["metrics"].get(metric)
-                    for r, lab in done
-                    if lab["scenario"] == scenario and lab["controller"] == controller
-                ]
-                values = [v for v in values if v is not None and v > 0]
-                if not values:
-                    continue
-                x = si + (ci - (len(controllers) - 1) / 2) * width
-                colour = colours[ci % len(colours)]
-                if len(values) >= 3:
-                    ax.boxplot(
-                        values,
-                        positions=[x],
-                        widths=width * 0.8,
-                        showfliers=False,
-                        medianprops={"color": colour},
-                    )
-                # deterministic jitter so overlapping points stay visible
-                offsets = [((k * 0.618) % 1.0 - 0.5) * width * 0.6 for k in range(len(values))]
-                ax.scatter(
-                    [x + o for o in offsets],
-                    values,
-                    s=14,
-                    color=colour,
-                    alpha=0.8,
-                    label=None if controller in labelled else controller,
-                )
-                labelled.add(controller)
-                drawn = True
-        if not drawn:
-            plt.close(fig)
-            continue
-        ax.set_xticks(range(len(scenarios)), scenarios, rotation=20, ha="right")
-        ax.set_yscale("log")
-        ax.set_ylabel(f"{metric} ({METRIC_UNITS.get(metric, '')})")
-        ax.set_title(f"{metric} per scenario and controller")
-        ax.legend(fontsize=8)
-        ax.grid(True, axis="y", which="both", alpha=0.3)
-        fig.tight_layout()
-        path = out_dir / f"{metric}.png"
-        part = path.with_name(path.stem + ".part.png")
-        fig.savefig(part, dpi=110)
-        plt.close(fig)
-        os.replace(part, path)
-        files.append(path)
-    return files
