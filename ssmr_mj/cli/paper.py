@@ -3,8 +3,9 @@
 Runs (or resumes) the paper batch (``scenarios/paper.toml``: the S (42) and figure-eight (43)
 paths x the three controllers x both plants) through the batch engine into ``--out``, one
 ``.mcap`` log per run, then prints our e_x, e_y (m) and e_r (m/s) next to the paper's printed
-values, read from the run records, and draws plots in the style of Figures 7-10 (paths; errors
-over time, their RMS and max, a motor torque) from the run logs into ``<out>/figures/``.
+values, read from the run records (the section of ``results.md``, ``ssmr_mj.batch.paper_table``),
+and draws plots in the style of Figures 7-10 (paths; errors over time; their RMS and max beside
+the paper's; the four motor torques) from the run logs into ``<out>/figures/``.
 
 With no options it runs the paper batch itself, into the folder ``make demo`` uses
 (``out/batch-paper``): after ``make demo`` nothing is computed again, and the numbers are
@@ -25,16 +26,14 @@ import argparse
 import contextlib
 import copy
 import math
-import os
 import sys
 import tempfile
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from ssmr_mj.batch import BatchSpec, RunTask, expand_batch, load_batch, run_batch
+from ssmr_mj.batch.paper_table import paper_runs, paper_section
 from ssmr_mj.cli.batch import add_engine_arguments, run_interruptible
 from ssmr_mj.controllers.chassis_arc import ChassisArcGains
 from ssmr_mj.controllers.presets import default_preset, preset_names
@@ -44,30 +43,7 @@ from ssmr_mj.run.registry import BUILTINS, gain_presets
 from ssmr_mj.run.scenario_run import STATUS_COMPLETED, log_path, read_record
 from ssmr_mj.scenario.core import read_toml, scenario_from_dict
 from ssmr_mj.scenario.tomlio import dumps
-from ssmr_mj.task.metrics import PAPER_METRIC_KEYS
-
-CONTROLLERS = (
-    ("kinematic_pid", "kinematics"),
-    ("dynamic_arc", "dynamics"),
-    ("coordinated_arc", "proposed"),
-)
-"""(registry name, the paper's row label)."""
-
-PATHS = (
-    ("s", "Table 2 / Figures 7-8: S type (42)"),
-    ("figure8", "Table 3 / Figures 9-10: figure-eight (43)"),
-)
-"""(trajectory kind, caption)."""
-
-PAPER_VALUES = {
-    ("s", "kinematics"): (3.21e-4, 3.81e-4, 2.46e-4, 2.76e-4, 2.22e-4, 2.77e-4),
-    ("s", "dynamics"): (2.53e-4, 2.71e-4, 1.82e-4, 2.12e-4, 1.56e-4, 2.21e-4),
-    ("s", "proposed"): (1.47e-4, 1.52e-4, 1.41e-4, 1.88e-4, 1.21e-4, 1.57e-4),
-    ("figure8", "kinematics"): (3.71e-3, 4.31e-3, 2.96e-3, 3.26e-3, 2.72e-3, 3.27e-3),
-    ("figure8", "dynamics"): (2.93e-3, 3.22e-3, 2.32e-3, 2.62e-3, 2.06e-3, 2.61e-3),
-    ("figure8", "proposed"): (1.87e-3, 1.92e-3, 1.81e-3, 2.28e-3, 1.61e-3, 2.07e-3),
-}
-"""Tables 2 and 3 as printed, in PAPER_METRIC_KEYS order (no units given; e_x, e_y in m)."""
+from ssmr_mj.task.paper_results import PAPER_CONTROLLERS, PAPER_TABLES, PaperTable, paper_table
 
 QUICK_DURATION_S = {"s": 5.0, "figure8": 20.0}
 """Run lengths of ``--quick`` per trajectory kind (a smoke test, not the paper's runs), s."""
@@ -202,30 +178,11 @@ def default_out(batch: BatchSpec) -> Path:
 # --------------------------------------------------------------------------------------------
 # the tables
 # --------------------------------------------------------------------------------------------
-def _fmt(value: float | None) -> str:
-    return "   n/a  " if value is None or not math.isfinite(value) else f"{value:8.2e}"
-
-
-def format_table(path: str, caption: str, rows: dict[str, dict[str, float] | None]) -> str:
-    """Returns one table: per controller, ours | paper for each of the six columns."""
-    head = f"{'controller':<11}" + "".join(f" {k:>17}" for k in PAPER_METRIC_KEYS)
-    sub = f"{'':<11}" + " ".join(f"{'ours':>8} {'paper':>8}" for _ in PAPER_METRIC_KEYS)
-    lines = [caption, head, sub]
-    for label, metrics in rows.items():
-        paper = PAPER_VALUES[(path, label)]
-        cells = []
-        for key, ref in zip(PAPER_METRIC_KEYS, paper, strict=True):
-            ours = None if metrics is None else metrics.get(key)
-            cells.append(f"{_fmt(ours)} {ref:8.2e}")
-        lines.append(f"{label:<11} " + " ".join(cells))
-    return "\n".join(lines)
-
-
 def paper_cells(tasks: list[RunTask]) -> dict[tuple[str, str], dict[str, RunTask]]:
     """Returns the batch's runs by (plant, trajectory kind), then by the paper's row label.
 
-    Plants in the batch's order, paths in ``PATHS`` order, rows in ``CONTROLLERS`` order;
-    runs that are none of these cells are left out.
+    Plants in the batch's order, tables in ``PAPER_TABLES`` order, rows in
+    ``PAPER_CONTROLLERS`` order; runs that are none of these cells are left out.
     """
     by_key = {
         (t.scenario.plant, t.scenario.trajectory.kind, t.scenario.controller.name): t for t in tasks
@@ -233,14 +190,14 @@ def paper_cells(tasks: list[RunTask]) -> dict[tuple[str, str], dict[str, RunTask
     plants = dict.fromkeys(t.scenario.plant for t in tasks)
     cells: dict[tuple[str, str], dict[str, RunTask]] = {}
     for plant in plants:
-        for path, _ in PATHS:
+        for table in PAPER_TABLES:
             row = {
-                label: by_key[(plant, path, name)]
-                for name, label in CONTROLLERS
-                if (plant, path, name) in by_key
+                label: by_key[(plant, table.path, name)]
+                for name, label in PAPER_CONTROLLERS
+                if (plant, table.path, name) in by_key
             }
             if row:
-                cells[(plant, path)] = row
+                cells[(plant, table.path)] = row
     return cells
 
 
@@ -252,76 +209,45 @@ def _completed(record: dict[str, Any] | None) -> bool:
 # the figures
 # --------------------------------------------------------------------------------------------
 def _plots(
-    out: Path, plant: str, path: str, runs: dict[str, Any], metrics: dict[str, dict]
+    out: Path, plant: str, table: PaperTable, runs: dict[str, Any], metrics: dict[str, dict]
 ) -> list[Path]:
-    """Draws Figures 7/9 (paths) and 8/10 (errors) of one plant and path from the run logs.
+    """Draws Figures 7/9 (paths) and 8/10 (errors, RMS and max, torques) of one plant and path.
 
     Args:
         out: folder of the figures (created).
         plant: plant name (in the titles and file names).
-        path: trajectory kind.
+        table: the paper's table of the path.
         runs: row label -> ``ssmr_mj.replay.data.RunData`` of the run's log.
         metrics: row label -> the run record's metrics (the bars).
     """
-    os.environ.setdefault("MPLBACKEND", "Agg")
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # matplotlib only when figures are drawn (``--no-plots`` and ``ssmr --help`` skip it)
+    from ssmr_mj.replay import plots
 
     out.mkdir(parents=True, exist_ok=True)
-    fig_no = {"s": (7, 8), "figure8": (9, 10)}[path]
-    files = []
-    fig, ax = plt.subplots(figsize=(6, 5))
-    ref = next(iter(runs.values())).reference_pos_m
-    ax.plot(ref[:, 0], ref[:, 1], "k--", lw=1.5, label="desired")
-    for label, data in runs.items():
-        oz = data.tracked_point_m
-        ax.plot(oz[:, 0], oz[:, 1], lw=1, label=label)
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.legend()
-    ax.set_title(f"Figure {fig_no[0]} style: {path} path, {plant} plant")
-    files.append(out / f"{plant}_fig{fig_no[0]}_{path}_paths.png")
-    fig.savefig(files[-1], dpi=120, bbox_inches="tight")
-    plt.close(fig)
-
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7))
-    for label, data in runs.items():
-        err = data.tracked_point_m - data.reference_pos_m
-        axes[0, 0].plot(data.t_s, err[:, 0], lw=0.8, label=label)
-        axes[0, 1].plot(data.t_s, err[:, 1], lw=0.8, label=label)
-    axes[0, 0].set_ylabel("e_x (m)")
-    axes[0, 1].set_ylabel("e_y (m)")
-    for a in axes[0]:
-        a.set_xlabel("t (s)")
-        a.legend(fontsize=7)
-    labels = list(runs)
-    x = np.arange(len(PAPER_METRIC_KEYS))
-    width = 0.8 / max(1, len(labels))
-    for j, label in enumerate(labels):
-        vals = [_or_nan(metrics[label].get(k)) for k in PAPER_METRIC_KEYS]
-        axes[1, 0].bar(x + j * width, vals, width, label=label)
-    axes[1, 0].set_xticks(x + 0.4 - width / 2, PAPER_METRIC_KEYS, rotation=30, fontsize=7)
-    axes[1, 0].set_yscale("log")
-    axes[1, 0].set_title("RMS and max (e_x, e_y m; e_r m/s)", fontsize=9)
-    axes[1, 0].legend(fontsize=7)
-    for label, data in runs.items():
-        axes[1, 1].plot(data.t_s, data.motor_torque_nm[:, 0], lw=0.6, label=label)
-    axes[1, 1].set_xlabel("t (s)")
-    axes[1, 1].set_ylabel("front-left motor torque (N m)")
-    axes[1, 1].legend(fontsize=7)
-    fig.suptitle(f"Figure {fig_no[1]} style: {path} tracking errors, {plant} plant")
-    fig.tight_layout()
-    files.append(out / f"{plant}_fig{fig_no[1]}_{path}_errors.png")
-    fig.savefig(files[-1], dpi=120)
-    plt.close(fig)
-    return files
-
-
-def _or_nan(value: float | None) -> float:
-    return math.nan if value is None else float(value)
+    paths_no, errors_no = table.figures
+    where = f"{table.caption}, {plant} plant"
+    stem = f"{plant}_fig{{}}_{table.path}_{{}}.png"
+    paper = {label: table.values(label) for label in metrics}
+    figures = (
+        (plots.path_figure(runs, title=f"Figure {paths_no} style: {where}"), paths_no, "paths"),
+        (
+            plots.errors_figure(runs, title=f"Figure {errors_no} style: {where}"),
+            errors_no,
+            "errors",
+        ),
+        (
+            plots.metrics_bars_figure(
+                metrics,
+                paper,
+                title=f"Figure {errors_no} / Table {table.number}: RMS and max, ours ({plant} "
+                "plant, solid) and the paper's (hatched)",
+            ),
+            errors_no,
+            "rms_max",
+        ),
+        (plots.torques_figure(runs, title=f"motor torques: {where}"), errors_no, "torques"),
+    )
+    return [plots.save_figure(fig, out / stem.format(no, what)) for fig, no, what in figures]
 
 
 def _load_logs(out: Path, row: dict[str, RunTask], records: dict[str, Any]) -> dict[str, Any]:
@@ -379,31 +305,27 @@ def _run(args: argparse.Namespace) -> int:
         f"skipped {len(report.skipped)} in {report.wall_s:.1f} s; folder {out}\n"
     )
     records = {t.run_id: read_record(out, t.run_id) for t in report.tasks}
-    for (plant, path), row in paper_cells(report.tasks).items():
-        caption = dict(PATHS)[path]
-        rows = {}
-        notes = []
-        for label, task in row.items():
-            record = records[task.run_id]
-            rows[label] = record["metrics"] if _completed(record) else None
-            if not _completed(record):
-                status = "no record" if record is None else record.get("status", "failed")
-                reason = "" if record is None else record.get("reason", "")
-                notes.append(f"  {label}: {status}: {reason} (run {task.run_id})")
-        scenario = next(iter(row.values())).scenario
-        title = (
-            f"{caption}; plant={plant}, preset={args.preset}, L={scenario.lookahead_m:g} m, "
-            f"{scenario.resolved_duration_s():g} s"
-        )
-        print(format_table(path, title, rows))
-        for line in notes:
-            print(line)
-        print("  (e_x, e_y in m; e_r in m/s: the paper prints no units)")
-        if not args.no_plots:
+    scenario = report.tasks[0].scenario
+    print(f"chassis preset {args.preset}, L = {scenario.lookahead_m:g} m\n")
+    chosen = paper_runs(
+        report.tasks, [records[t.run_id] or {} for t in report.tasks], full_length=False
+    )
+    print(paper_section(chosen))
+    for run in chosen:
+        record = run.record
+        if not _completed(record):
+            status = record.get("status", "no record") if record else "no record"
+            reason = record.get("reason", "") if record else ""
+            where = f"{run.label}, {run.task.scenario.plant}"
+            print(f"  {where}: {status}: {reason} (run {run.task.run_id})")
+    if not args.no_plots:
+        for (plant, path), row in paper_cells(report.tasks).items():
             runs = _load_logs(out, row, records)
             if runs:
                 metrics = {label: records[row[label].run_id]["metrics"] for label in runs}
-                for file in _plots(out / FIGURES_DIR, plant, path, runs, metrics):
+                table = paper_table(path)
+                assert table is not None  # paper_cells keeps the paper's paths only
+                for file in _plots(out / FIGURES_DIR, plant, table, runs, metrics):
                     print(f"  wrote {file}")
         print()
     print(f"tables of every metric: {report.files['markdown']}, {report.files['csv']}")

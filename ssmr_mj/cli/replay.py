@@ -1,8 +1,9 @@
 """``ssmr replay LOG.mcap``: metrics, figures, video and exact re-simulation from a run log.
 
 Every action works from the log alone: ``--metrics`` recomputes the metrics from the logged
-series (and says whether they equal the ones the run recorded), ``--plot DIR`` draws the
-Figures 7-10 style plots plus wheel torques and parameter estimates, ``--video FILE`` renders
+series (and says whether they equal the ones the run recorded), ``--plot [DIR]`` draws the
+Figures 7-10 style plots (the path, e_x, e_y and e_r over time, the four motor torques, with
+the scenario's events marked) and the parameter estimates, ``--video FILE`` renders
 the run offscreen (.gif, or .mp4 with ffmpeg), ``--verify`` re-runs the logged scenario
 (events and faults included) with the logged commands and reports whether the plant is
 bit-identical to the log or the first period that differs (exit 1). With no action,
@@ -23,6 +24,17 @@ from ssmr_mj.replay.data import load_run
 from ssmr_mj.replay.metrics import metrics_from_run, same_metrics
 from ssmr_mj.task.metrics import METRIC_UNITS
 
+DEFAULT_PLOT_DIR = "<log>-plots"
+"""``--plot`` without a folder: ``logs/run.mcap`` -> ``logs/run-plots/``."""
+
+
+def plot_dir(log: str, value: str) -> Path:
+    """Returns the folder of ``--plot``: ``value``, or the default beside the log."""
+    if value != DEFAULT_PLOT_DIR:
+        return Path(value)
+    path = Path(log)
+    return path.with_name(f"{path.stem}-plots")
+
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     """Registers the ``replay`` sub-command."""
@@ -34,7 +46,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("log", help="the run's .mcap file")
     p.add_argument("--metrics", action="store_true", help="recompute the metrics (default)")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
-    p.add_argument("--plot", metavar="DIR", default=None, help="write the figures into DIR")
+    p.add_argument(
+        "--plot",
+        metavar="DIR",
+        nargs="?",
+        const=DEFAULT_PLOT_DIR,
+        default=None,
+        help="write the Figures 7-10 style plots into DIR (default: <log>-plots beside the log)",
+    )
     p.add_argument("--video", metavar="FILE", default=None, help="render FILE.gif or FILE.mp4")
     p.add_argument("--fps", type=float, default=20.0, help="video frames per second (20)")
     p.add_argument("--width", type=int, default=640, help="video width, pixels (640)")
@@ -59,12 +78,14 @@ def run(args: argparse.Namespace) -> int:
     # With --json, stdout holds the one JSON object; everything else goes to stderr.
     say = functools.partial(print, file=sys.stderr) if args.json else print
     # Outputs are checked before the log is read, so a bad one fails at once.
-    if args.plot:
+    if args.plot is not None:
+        args.plot = plot_dir(args.log, args.plot)
         check_output_dir(args.plot, "--plot")
     if args.video:
         check_output_dir(Path(args.video).parent, "--video")
     run_data = load_run(args.log)
-    do_metrics = args.metrics or args.json or not (args.plot or args.video or args.verify)
+    plotting = args.plot is not None
+    do_metrics = args.metrics or args.json or not (plotting or args.video or args.verify)
     notes: list[str] = []
     if run_data.truncated:
         notes.append(
@@ -103,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
         notes = []
     for line in notes:
         say(f"note: {line}")
-    if args.plot:
+    if plotting:
         from ssmr_mj.replay.plots import write_plots
 
         for path in write_plots(run_data, args.plot):

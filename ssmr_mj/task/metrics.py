@@ -93,6 +93,34 @@ def metrics_of_series(
     )
 
 
+def reference_yaw_rate_radps(
+    reference_vel_mps: np.ndarray, reference_acc_mps2: np.ndarray
+) -> np.ndarray:
+    """Returns (n,) omega_ref (docs/model.md (M20)): the path's curvature times its speed, rad/s."""
+    odd, oddd = reference_vel_mps, reference_acc_mps2
+    speed = np.linalg.norm(odd, axis=1)
+    safe = np.where(speed > 1e-9, speed, 1.0)
+    return np.where(speed > 1e-9, (odd[:, 0] * oddd[:, 1] - odd[:, 1] * oddd[:, 0]) / safe**2, 0.0)
+
+
+def wheel_speed_error_mps(
+    wheel_speed_radps: np.ndarray,
+    reference_vel_mps: np.ndarray,
+    reference_acc_mps2: np.ndarray,
+    robot: RobotParams,
+) -> np.ndarray:
+    """Returns (n,) e_r (docs/model.md (M21)), m/s: per sample, the RMS over the wheels.
+
+    Of r (thetadot_i - thetadot_ref,i), thetadot_ref,i = (|odot_d| + sigma_i (b/2) omega_ref) / r:
+    (40) evaluated on the reference.
+    """
+    r, half_b = robot.wheel_radius_m, robot.track_m / 2
+    speed = np.linalg.norm(reference_vel_mps, axis=1)
+    omega_ref = reference_yaw_rate_radps(reference_vel_mps, reference_acc_mps2)
+    wheel_ref = (speed[:, None] + np.asarray(SIGMA)[None, :] * half_b * omega_ref[:, None]) / r
+    return np.sqrt(np.mean(np.square(r * (wheel_speed_radps - wheel_ref)), axis=1))
+
+
 def compute_metrics(
     *,
     t_s: np.ndarray,
@@ -157,11 +185,8 @@ def compute_metrics(
     lateral = np.sum(err * normal, axis=1)
     along = np.sum(err * tangent, axis=1)
     heading = np.angle(np.exp(1j * (phi - np.arctan2(odd[:, 1], odd[:, 0]))))
-    omega_ref = np.where(
-        speed > 1e-9, (odd[:, 0] * oddd[:, 1] - odd[:, 1] * oddd[:, 0]) / safe**2, 0.0
-    )
-    wheel_ref = (speed[:, None] + sigma[None, :] * half_b * omega_ref[:, None]) / r
-    e_r = np.sqrt(np.mean(np.square(r * (wheel - wheel_ref)), axis=1))
+    omega_ref = reference_yaw_rate_radps(odd, oddd)
+    e_r = wheel_speed_error_mps(wheel, odd, oddd, robot)
     v_x, v_y, omega = vel[:, 0], vel[:, 1], vel[:, 2]
     slip_x = r * wheel - v_x[:, None] - sigma[None, :] * half_b * omega[:, None]
     slip_y = -(v_y[:, None] + x_i[None, :] * omega[:, None])
