@@ -13,15 +13,16 @@ from ssmr_mj.batch import worker as batch_worker
 from ssmr_mj.cli import paper
 from ssmr_mj.run.scenario_run import read_record
 from ssmr_mj.task.metrics import PAPER_METRIC_KEYS
+from ssmr_mj.task.paper_results import PAPER_CONTROLLERS, paper_table
 
 QUICK_REFERENCE = ["paper", "--plant", "reference", "--quick", "--workers", "1"]
-FIGURES = [
-    "reference_fig10_figure8_errors.png",
-    "reference_fig7_s_paths.png",
-    "reference_fig8_s_errors.png",
-    "reference_fig9_figure8_paths.png",
-]
-LABELS = dict(paper.CONTROLLERS)
+FIGURES = sorted(
+    f"reference_fig{n}_{path}_{what}.png"
+    for path, (paths_no, errors_no) in (("s", (7, 8)), ("figure8", (9, 10)))
+    for n, what in ((paths_no, "paths"), (errors_no, "errors"), (errors_no, "rms_max"))
+    + ((errors_no, "torques"),)
+)
+LABELS = dict(PAPER_CONTROLLERS)
 KINDS = {"s-flat": "s", "figure8-flat": "figure8"}
 
 
@@ -33,11 +34,21 @@ def ssmr(argv):
     return rc, out.getvalue(), err.getvalue()
 
 
-def table_lines(stdout, caption):
-    """The three controller rows of the table whose caption starts with ``caption``."""
+def table_rows(stdout, caption):
+    """The rows of the Markdown table under the heading ``### <caption>...``.
+
+    Returns:
+        (controller label, source) -> the six cells, as printed.
+    """
     lines = stdout.splitlines()
-    start = next(i for i, line in enumerate(lines) if line.startswith(caption))
-    return lines[start + 3 : start + 6]
+    start = next(i for i, line in enumerate(lines) if line.startswith(f"### {caption}"))
+    rows = {}
+    for line in lines[start + 4 :]:
+        if not line.startswith("|"):
+            break
+        label, source, *cells = (cell.strip() for cell in line.strip("|").split("|"))
+        rows[(label, source)] = cells
+    return rows
 
 
 def mtimes(folder):
@@ -57,7 +68,8 @@ def test_quick_report_prints_both_tables_and_writes_a_log_per_run_and_the_figure
     assert rc == 0, stderr
     assert stdout.startswith("batch paper-reference-quick: 6 runs (6 completed); ran 6, skipped 0")
     assert "Table 2" in stdout and "Table 3" in stdout and "plant=mujoco" not in stdout
-    assert "3.21e-04" in stdout and "1.87e-03" in stdout  # the paper's values sit beside ours
+    assert "| kinematics | paper | 3.21e-04 |" in stdout  # the paper's values sit beside ours
+    assert "| proposed | paper | 1.87e-03 |" in stdout
     runs = sorted(p.stem for p in (out / "runs").glob("*.json"))
     assert len(runs) == 6
     assert sorted(p.stem for p in (out / "logs").glob("*.mcap")) == runs
@@ -74,13 +86,13 @@ def test_table_numbers_are_the_batch_records_and_results_csv(report):
         assert record["status"] == row["status"] == "completed"
         for key in PAPER_METRIC_KEYS:
             assert float(row[key]) == record["metrics"][key]  # csv: repr, bit-exact
-        kind, label = KINDS[row["scenario"]], LABELS[row["controller"]]
-        caption = dict(paper.PATHS)[kind]
-        expected = f"{label:<11} " + " ".join(
-            f"{paper._fmt(float(row[k]))} {ref:8.2e}"
-            for k, ref in zip(PAPER_METRIC_KEYS, paper.PAPER_VALUES[(kind, label)], strict=True)
-        )
-        assert expected in table_lines(stdout, caption)
+        table = paper_table(KINDS[row["scenario"]])
+        label = LABELS[row["controller"]]
+        rows = table_rows(stdout, f"Table {table.number}")
+        assert rows[(label, "ours, reference")] == [
+            f"{float(row[k]):.2e}" for k in PAPER_METRIC_KEYS
+        ]
+        assert rows[(label, "paper")] == [f"{v:.2e}" for v in table.rows[label]]
 
 
 def test_second_report_resumes_and_draws_the_figures_from_the_logs(report):
@@ -95,7 +107,7 @@ def test_second_report_resumes_and_draws_the_figures_from_the_logs(report):
     # Nothing ran this time, so the figures can only come from the logs.
     assert sorted(p.name for p in (out / paper.FIGURES_DIR).glob("*.png")) == FIGURES
     for caption in ("Table 2", "Table 3"):
-        assert table_lines(stdout, caption) == table_lines(first, caption)
+        assert table_rows(stdout, caption) == table_rows(first, caption)
 
 
 def test_other_options_are_refused_in_that_folder(report):
@@ -165,9 +177,11 @@ def test_a_failed_run_is_na_in_the_table_and_exit_1(tmp_path, monkeypatch):
     assert rc == 1
     assert stderr == "ssmr paper: 2 of 6 runs failed or diverged (n/a in the tables)\n"
     for caption in ("Table 2", "Table 3"):
-        kinematics, dynamics, proposed = table_lines(stdout, caption)
-        assert proposed.count("n/a") == 6 and "n/a" not in kinematics + dynamics
-    assert stdout.count("  proposed: failed: RuntimeError: boom") == 2
+        rows = table_rows(stdout, caption)
+        assert rows[("proposed", "ours, reference (failed)")] == ["n/a"] * 6
+        for label in ("kinematics", "dynamics"):
+            assert "n/a" not in rows[(label, "ours, reference")]
+    assert stdout.count("  proposed, reference: failed: RuntimeError: boom") == 2
 
 
 def test_bad_lookahead_is_one_line_before_anything_is_written(tmp_path, monkeypatch):

@@ -16,6 +16,7 @@ import pytest
 from ssmr_mj import cli
 from ssmr_mj.log.scenario import scenario_logger
 from ssmr_mj.replay import load_run, metrics_from_log, verify_run
+from ssmr_mj.replay.plots import describe_run, write_plots
 from ssmr_mj.replay.video import ffmpeg_executable, frame_times
 from ssmr_mj.run.scenario_run import run_scenario
 from ssmr_mj.scenario.core import load_scenario
@@ -152,6 +153,11 @@ def test_sigkill_mid_run_then_recover_then_replay(tmp_path):
     done = subprocess.run([*SSMR, "replay", str(broken)], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert "is truncated" in done.stdout and "e_x_rms" in done.stdout
+    # ... and plots what it can read, saying where the log was cut.
+    cut = load_run(broken)
+    files = write_plots(cut, tmp_path / "fig")
+    assert [p.name for p in files][:3] == ["path.png", "errors.png", "wheel_torques.png"]
+    assert "log cut at t =" in describe_run(cut)
     # The recovered one is complete, has no recorded metrics (the run never finished) and
     # re-simulates exactly as far as it goes.
     done = subprocess.run(
