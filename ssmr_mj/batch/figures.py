@@ -276,19 +276,23 @@ def comparison_figure(
         return s + (c - (n_c - 1) / 2) * slot_w + (v - (n_v - 1) / 2) * var_w
 
     n_rows, n_cols = len(metrics), len(lay.facet_values)
-    width = max(5.0, (1.0 + 0.55 * n_c * len(scenarios)) * n_cols + 2.5)
+    # one scenario: room for the controllers' names; more: for the scenarios' names
+    slot_in = 0.9 * n_c if len(scenarios) == 1 else max(1.2, 0.3 * n_c)
+    width = max(6.0, (0.8 + slot_in * len(scenarios)) * n_cols)
     fig, axes = plt.subplots(
         n_rows,
         n_cols,
-        figsize=(width, 2.6 * n_rows + 1.4),
+        figsize=(width, 2.3 * n_rows + 1.8),
         squeeze=False,
         sharey="row",
         sharex=True,
+        layout="constrained",
     )
     panels = []
     for row, metric in enumerate(metrics):
         for col, facet in enumerate(lay.facet_values):
             ax = axes[row][col]
+            ax.set_yscale("log")  # before the points: autoscaling on a log axis from the start
             cell = [run for run in runs if lay.facet_of(run) == facet]
             panel = _draw_panel(ax, cell, metric, lay, x_of, colour, var_w)
             panels.append({"metric": metric, "facet": facet, "row": row, "col": col, **panel})
@@ -296,7 +300,6 @@ def comparison_figure(
                 ax.set_title(f"{lay.facet} = {facet}", fontsize=9)
             if col == 0:
                 ax.set_ylabel(f"{metric} ({METRIC_UNITS.get(metric, '')})", fontsize=8)
-            ax.set_yscale("log")
             ax.grid(True, axis="y", which="both", alpha=0.25)
             ax.tick_params(which="both", labelsize=7)
     ticks = _x_ticks(scenarios, controllers, lay, slot_w)
@@ -327,15 +330,14 @@ def comparison_figure(
     fig.legend(
         handles,
         [textwrap.fill(entry["label"], 40) for entry in legend],
-        loc="upper left",
-        bbox_to_anchor=(1.0, 0.95),
+        loc="outside lower center",
+        ncol=min(4, len(legend)),
         fontsize=8,
         frameon=False,
     )
     constant = _describe(lay.constant)
     full_title = title + (f"\n{constant}" if constant else "")
     fig.suptitle(full_title, fontsize=10)
-    fig.tight_layout()
     sidecar = {
         "title": full_title,
         "constant": lay.constant,
@@ -445,7 +447,7 @@ def _save(fig: Any, sidecar: dict[str, Any], path: Path) -> Path:
     """Writes the PNG and its ``.json`` sidecar atomically; closes the figure."""
     plt = _pyplot()
     part = path.with_name(path.stem + ".part.png")
-    fig.savefig(part, dpi=110, bbox_inches="tight")
+    fig.savefig(part, dpi=110)
     plt.close(fig)
     os.replace(part, path)
     text = json.dumps(sidecar, indent=1, allow_nan=False, default=str)
