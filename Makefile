@@ -64,7 +64,7 @@ bench: $(STAMP)
 mjcf: $(STAMP)
 	$(VENV)/bin/ssmr mjcf --out mjcf
 
-# Rewrite the generated tables in mjcf/README.md and docs/scenarios.md (a test checks them).
+# Rewrite the generated tables in mjcf/README.md, docs/scenarios.md, docs/model.md (a test checks them).
 docs: $(STAMP)
 	$(PY) -m ssmr_mj.docs_tables
 

@@ -1,4 +1,7 @@
-"""The robot's tables in mjcf/README.md and docs/scenarios.md, written from ``RobotParams``.
+"""The generated tables of mjcf/README.md, docs/scenarios.md and docs/model.md.
+
+The robot's come from ``RobotParams``; the paper's Tables 2 and 3 (docs/model.md §9.4) from
+``ssmr_mj.task.paper_results``.
 
 Every number, unit, source and bound lives in the metadata of ``RobotParams``' fields
 (``ssmr_mj.robot.params.param``); the derived numbers come from the model builder. Each table sits
@@ -31,6 +34,7 @@ from ssmr_mj.robot.params import (
     reflected_inertia_range_kgm2,
 )
 from ssmr_mj.robot.scene import build_spec, compile_spec
+from ssmr_mj.task import paper_results
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 """The checkout these tables belong to (the files are not part of an installed package)."""
@@ -246,6 +250,7 @@ TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "robot-params": ("mjcf/README.md", params_table),
     "robot-derived": ("mjcf/README.md", derived_table),
     "robot-overrides": ("docs/scenarios.md", overrides_table),
+    "paper-results": ("docs/model.md", paper_results.markdown_table),
 }
 """Table name -> (file under the repository root, the function that writes it)."""
 
