@@ -38,6 +38,7 @@ from ssmr_mj.cli.batch import add_engine_arguments, run_interruptible
 from ssmr_mj.controllers.chassis_arc import ChassisArcGains
 from ssmr_mj.controllers.presets import default_preset, preset_names
 from ssmr_mj.errors import ConfigError, SsmrError
+from ssmr_mj.replay import plots
 from ssmr_mj.replay.data import load_run
 from ssmr_mj.run.registry import BUILTINS, gain_presets
 from ssmr_mj.run.scenario_run import STATUS_COMPLETED, log_path, read_record
@@ -220,9 +221,6 @@ def _plots(
         runs: row label -> ``ssmr_mj.replay.data.RunData`` of the run's log.
         metrics: row label -> the run record's metrics (the bars).
     """
-    # matplotlib only when figures are drawn (``--no-plots`` and ``ssmr --help`` skip it)
-    from ssmr_mj.replay import plots
-
     out.mkdir(parents=True, exist_ok=True)
     paths_no, errors_no = table.figures
     where = f"{table.caption}, {plant} plant"

@@ -312,7 +312,9 @@ def test_outputs_manifest_tables_and_plots(tmp_path):
         "e_r_rms.png",
         "e_x_rms.png",
         "e_y_rms.png",
-    ]
+        "scenario-s-flat.png",
+        "scenario-s-low-mu.png",
+    ]  # what they draw: tests/batch/test_figures.py
     assert not list(out.rglob("*.part"))
 
 
