@@ -147,7 +147,7 @@ def _title(runs: Mapping[str, RunData], what: str, title: str | None) -> str:
 def path_figure(runs: Mapping[str, RunData], *, title: str | None = None) -> Any:
     """Figures 7 / 9: the desired path o_d (first run's) and each run's tracked point o_z."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.5, 5.5))
+    fig, (ax, zoom) = plt.subplots(1, 2, figsize=(11, 5.2), width_ratios=(1.7, 1))
     ref = next(iter(runs.values())).reference_pos_m
     ax.plot(ref[:, 0], ref[:, 1], "k--", lw=1.5, label="desired o_d", gid="path|desired")
     for label, run in runs.items():
@@ -164,17 +164,20 @@ def path_figure(runs: Mapping[str, RunData], *, title: str | None = None) -> Any
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    ax.set_title(_title(runs, "path (Figures 7 / 9)", title), fontsize=9, wrap=True)
-    _zoom_on_largest_error(ax, runs)
+    fig.suptitle(_title(runs, "path (Figures 7 / 9)", title), fontsize=10)
+    _zoom_on_largest_error(ax, zoom, runs)
     fig.tight_layout()
     return fig
 
 
-def _zoom_on_largest_error(ax: Any, runs: Mapping[str, RunData]) -> None:
-    """Adds an inset around the largest position error of any run (mm errors on a 20 m path).
+def _zoom_on_largest_error(ax: Any, zoom: Any, runs: Mapping[str, RunData]) -> None:
+    """Draws into ``zoom`` the paths around the largest position error of any run.
 
-    The window is square, centred on o_d there, four times that error wide (at least 2 cm).
+    Errors are millimetres on a path of metres: the window is square, centred on o_d there,
+    four times that error wide (at least 2 cm), and outlined on ``ax``.
     """
+    from matplotlib.patches import Rectangle  # after _pyplot() chose the Agg backend
+
     worst = max(
         (
             (label, run, np.linalg.norm(run.tracked_point_m - run.reference_pos_m, axis=1))
@@ -188,18 +191,23 @@ def _zoom_on_largest_error(ax: Any, runs: Mapping[str, RunData]) -> None:
     i = int(np.nanargmax(distance))
     half = max(2.0 * float(distance[i]), 0.01)
     centre = run.reference_pos_m[i]
-    inset = ax.inset_axes((0.58, 0.04, 0.4, 0.4))
     ref = next(iter(runs.values())).reference_pos_m
-    inset.plot(ref[:, 0], ref[:, 1], "k--", lw=1.2, gid="zoom|desired")
+    zoom.plot(ref[:, 0], ref[:, 1], "k--", lw=1.2, gid="zoom|desired")
     for label, other in runs.items():
         oz = other.tracked_point_m
-        inset.plot(oz[:, 0], oz[:, 1], lw=1, gid=f"zoom|{label}")
-    inset.set_xlim(centre[0] - half, centre[0] + half)
-    inset.set_ylim(centre[1] - half, centre[1] + half)
-    inset.set_aspect("equal")
-    inset.tick_params(labelsize=6)
-    inset.set_title(f"largest error, t = {run.t_s[i]:.2f} s ({2 * half:.2g} m wide)", fontsize=6)
-    ax.indicate_inset_zoom(inset, edgecolor="0.4")
+        zoom.plot(oz[:, 0], oz[:, 1], lw=1, gid=f"zoom|{label}")
+    zoom.set_xlim(centre[0] - half, centre[0] + half)
+    zoom.set_ylim(centre[1] - half, centre[1] + half)
+    zoom.set_aspect("equal")
+    zoom.tick_params(labelsize=7)
+    zoom.grid(alpha=0.3)
+    zoom.set_xlabel("x (m)")
+    zoom.set_title(f"zoom: the largest error, t = {run.t_s[i]:.2f} s", fontsize=9)
+    ax.add_patch(
+        Rectangle(
+            (centre[0] - half, centre[1] - half), 2 * half, 2 * half, fill=False, ec="r", lw=1.2
+        )
+    )
 
 
 def errors_figure(runs: Mapping[str, RunData], *, title: str | None = None) -> Any:
