@@ -5,7 +5,7 @@ Two kinds, drawn by one function:
 - ``scenario-<name>.png``: one per scenario, a row per metric of ``FIGURE_METRICS``; in each
   panel the controllers stand side by side (the x axis).
 - ``<metric>.png``: one per metric, every scenario along the x axis, the controllers side by
-  side within each.
+  side within each (only for two scenarios or more).
 
 What varies between the runs of a figure is drawn, and only that. The controller is the
 colour (the same in every figure). Of the other dimensions (the batch's sweep keys, such as
@@ -300,7 +300,7 @@ def comparison_figure(
                 ax.set_title(f"{lay.facet} = {facet}", fontsize=9)
             if col == 0:
                 ax.set_ylabel(f"{metric} ({METRIC_UNITS.get(metric, '')})", fontsize=8)
-            ax.grid(True, axis="y", which="both", alpha=0.25)
+            ax.grid(True, axis="y", alpha=0.25)
             ax.tick_params(which="both", labelsize=7)
     ticks = _x_ticks(scenarios, controllers, lay, slot_w)
     for col in range(n_cols):
@@ -461,13 +461,16 @@ def write_figures(
     tasks: Sequence[RunTask],
     records: Sequence[dict[str, Any]],
 ) -> list[Path]:
-    """Writes the scenario figures and the metric figures; returns the PNG files.
+    """Writes the scenario figures and (with two scenarios or more) the metric figures.
 
     Args:
         out_dir: the ``plots`` folder (created).
         batch: the batch (its name and Monte Carlo keys).
         tasks: its runs, in table order.
         records: their records, in the same order.
+
+    Returns:
+        The PNG files written.
     """
     runs = figure_runs(tasks, records)
     if not runs:
@@ -486,6 +489,8 @@ def write_figures(
             draw_keys=draw_keys,
         )
         files.append(_save(fig, sidecar, out_dir / f"scenario-{scenario}.png"))
+    if len(files) == 1:
+        return files  # one scenario: its figure already holds every metric of every run
     for metric in metrics:
         fig, sidecar = comparison_figure(
             runs, [metric], title=f"batch {batch.name}: {metric} per scenario", draw_keys=draw_keys

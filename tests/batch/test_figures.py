@@ -212,3 +212,17 @@ def test_jitter_keeps_draws_apart(swept):
     for panel in sidecar["panels"]:
         xs = [pt["x"] for pt in panel["points"]]
         assert len(set(np.round(xs, 9))) == len(xs)  # no point on another
+
+
+def test_one_scenario_writes_only_its_figure(tmp_path):
+    (tmp_path / "one.toml").write_text(
+        '[batch]\nname = "one"\nscenarios = ["s-flat"]\n[batch.set]\nplant = "reference"\n'
+    )
+    batch = load_batch(tmp_path / "one.toml")
+    tasks = expand_batch(batch)
+    files = write_figures(tmp_path / "plots", batch, tasks, fake_records(tasks))
+    assert [p.name for p in files] == ["scenario-s-flat.png"]
+    sidecar = json.loads(files[0].with_suffix(".json").read_text())
+    assert [p["metric"] for p in sidecar["panels"]] == list(FIGURE_METRICS)
+    assert sidecar["facet"]["key"] is None and sidecar["variants"] == [{}]
+    assert "plant=reference" in sidecar["title"]
