@@ -185,8 +185,8 @@ def layout(runs: Sequence[FigureRun], draw_keys: Sequence[str] = ()) -> Layout:
     for name in settings:
         if name in keys and name not in constant:
             continue  # a swept dimension, drawn
-        seen = {setting.get(name) for setting in per_scenario.values()}
-        if len(seen) == 1 and len({run.setting.get(name) for run in runs}) == 1:
+        seen = {run.setting.get(name) for run in runs}  # within a scenario only labels vary
+        if len(seen) == 1:
             constant.setdefault(name, next(iter(seen)) or "")
         else:
             for scenario, setting in per_scenario.items():

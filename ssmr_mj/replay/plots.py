@@ -111,22 +111,41 @@ def _check_plottable(run: RunData) -> None:
 
 
 def _mark_events(ax: Any, events: list[tuple[float, str]], *, label: bool) -> None:
-    """Draws a dotted vertical line per event (labelled at the top if ``label``)."""
-    for t, text in events:
+    """Draws a dotted vertical line per event, numbered at the top if ``label``.
+
+    The numbers are those of ``_list_events``; events closer than 2% of the time axis share
+    one label ("1,2"), so that they stay readable.
+    """
+    groups: list[tuple[float, list[int]]] = []
+    left, right = ax.dataLim.intervalx if ax.dataLim.width > 0 else (0.0, 1.0)
+    for k, (t, text) in enumerate(events, start=1):
         ax.axvline(t, color="0.35", lw=0.8, ls=":", gid=f"event|{text}")
-        if label:
+        if groups and t - groups[-1][0] < 0.02 * (right - left):
+            groups[-1][1].append(k)
+        else:
+            groups.append((t, [k]))
+    if label:
+        for t, numbers in groups:
             ax.annotate(
-                textwrap.shorten(text, 48),
+                ",".join(map(str, numbers)),
                 (t, 1.0),
                 xycoords=("data", "axes fraction"),
-                xytext=(-2, -3),
+                xytext=(2, -2),
                 textcoords="offset points",
-                fontsize=6,
-                color="0.25",
-                ha="right",
+                fontsize=7,
+                color="0.2",
                 va="top",
-                rotation=90,
             )
+
+
+def _list_events(fig: Any, events: list[tuple[float, str]]) -> None:
+    """Writes the numbered events under the figure (constrained layout makes the room)."""
+    if events:
+        lines = [
+            f"{k}: t = {t:.2f} s, {textwrap.shorten(text, 90)}"
+            for k, (t, text) in enumerate(events, start=1)
+        ]
+        fig.supxlabel("\n".join(["events:", *lines]), fontsize=7, ha="left", x=0.02)
 
 
 def _all_events(runs: Mapping[str, RunData]) -> list[tuple[float, str]]:
@@ -147,18 +166,28 @@ def _title(runs: Mapping[str, RunData], what: str, title: str | None) -> str:
 def path_figure(runs: Mapping[str, RunData], *, title: str | None = None) -> Any:
     """Figures 7 / 9: the desired path o_d (first run's) and each run's tracked point o_z."""
     plt = _pyplot()
-    fig, (ax, zoom) = plt.subplots(1, 2, figsize=(11, 5.2), width_ratios=(1.7, 1))
+    fig, (ax, zoom) = plt.subplots(
+        1, 2, figsize=(11, 5.2), width_ratios=(1.7, 1), layout="constrained"
+    )
+    events = _all_events(runs)
     ref = next(iter(runs.values())).reference_pos_m
     ax.plot(ref[:, 0], ref[:, 1], "k--", lw=1.5, label="desired o_d", gid="path|desired")
     for label, run in runs.items():
         oz = run.tracked_point_m
         ax.plot(oz[:, 0], oz[:, 1], lw=1, label=f"{label}: tracked point o_z", gid=f"path|{label}")
     ax.plot(ref[:1, 0], ref[:1, 1], "ko", ms=4, label="start")
-    for t, text in _all_events(runs):
-        first = next(iter(runs.values()))
+    first = next(iter(runs.values()))
+    for k, (t, text) in enumerate(events, start=1):
         i = min(int(np.searchsorted(first.t_s, t)), first.n - 1)
         ax.plot(*first.tracked_point_m[i], "rx", ms=7, gid=f"event|{text}")
-        ax.annotate(textwrap.shorten(text, 40), first.tracked_point_m[i], fontsize=6, color="r")
+        ax.annotate(
+            str(k),
+            first.tracked_point_m[i],
+            xytext=(3, 3),
+            textcoords="offset points",
+            fontsize=7,
+            color="r",
+        )
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_aspect("equal", adjustable="datalim")
@@ -166,7 +195,7 @@ def path_figure(runs: Mapping[str, RunData], *, title: str | None = None) -> Any
     ax.legend(fontsize=7)
     fig.suptitle(_title(runs, "path (Figures 7 / 9)", title), fontsize=10)
     _zoom_on_largest_error(ax, zoom, runs)
-    fig.tight_layout()
+    _list_events(fig, events)
     return fig
 
 
@@ -213,7 +242,7 @@ def _zoom_on_largest_error(ax: Any, zoom: Any, runs: Mapping[str, RunData]) -> N
 def errors_figure(runs: Mapping[str, RunData], *, title: str | None = None) -> Any:
     """Figures 8 / 10: e_x, e_y and e_r over time, each run's RMS and max in its legend."""
     plt = _pyplot()
-    fig, axes = plt.subplots(3, 1, figsize=(8.5, 8), sharex=True)
+    fig, axes = plt.subplots(3, 1, figsize=(8.5, 8), sharex=True, layout="constrained")
     events = _all_events(runs)
     for ax, name in zip(axes, ERROR_UNITS, strict=True):
         unit = ERROR_UNITS[name]
@@ -234,14 +263,14 @@ def errors_figure(runs: Mapping[str, RunData], *, title: str | None = None) -> A
         _mark_events(ax, events, label=ax is axes[0])
     axes[-1].set_xlabel("t (s)")
     fig.suptitle(_title(runs, "tracking errors (Figures 8 / 10)", title), fontsize=10)
-    fig.tight_layout()
+    _list_events(fig, events)
     return fig
 
 
 def torques_figure(runs: Mapping[str, RunData], *, title: str | None = None) -> Any:
     """The four motor torques, one panel per wheel; the plant's own with scenario events."""
     plt = _pyplot()
-    fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True, sharey=True)
+    fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True, sharey=True, layout="constrained")
     events = _all_events(runs)
     first = next(iter(runs.values()))
     lim = first.robot.motor_torque_limit_nm
@@ -264,7 +293,7 @@ def torques_figure(runs: Mapping[str, RunData], *, title: str | None = None) -> 
         ax.axhline(-lim, color="k", lw=0.5, ls=":", label=f"limit +-{lim:g} N m")
         ax.set_title(f"{wheel} motor", fontsize=9)
         ax.grid(alpha=0.3)
-        _mark_events(ax, events, label=i == 0)
+        _mark_events(ax, events, label=True)
         if i % 2 == 0:
             ax.set_ylabel("torque (N m)")
         if i >= 2:
@@ -273,7 +302,7 @@ def torques_figure(runs: Mapping[str, RunData], *, title: str | None = None) -> 
     fig.suptitle(
         _title(runs, "motor torques (command after the limit)", title), fontsize=10, wrap=True
     )
-    fig.tight_layout()
+    _list_events(fig, events)
     return fig
 
 
@@ -300,7 +329,9 @@ def estimates_figure(run: RunData, *, title: str | None = None) -> Any | None:
     if not estimates:
         return None
     plt = _pyplot()
-    fig, axes = plt.subplots(len(estimates), 1, figsize=(8, 2.2 * len(estimates)), sharex=True)
+    fig, axes = plt.subplots(
+        len(estimates), 1, figsize=(8, 2.2 * len(estimates)), sharex=True, layout="constrained"
+    )
     axes = np.atleast_1d(axes)
     events = run_events(run)
     for ax, (name, values) in zip(axes, estimates.items(), strict=True):
@@ -311,7 +342,7 @@ def estimates_figure(run: RunData, *, title: str | None = None) -> Any | None:
         _mark_events(ax, events, label=ax is axes[0])
     axes[-1].set_xlabel("t (s)")
     fig.suptitle(title or f"parameter estimates: {describe_run(run)}", fontsize=10)
-    fig.tight_layout()
+    _list_events(fig, events)
     return fig
 
 
