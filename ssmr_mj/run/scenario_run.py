@@ -20,10 +20,10 @@ import json
 import math
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -40,7 +40,10 @@ from ssmr_mj.robot.params import RobotParams
 from ssmr_mj.run.runner import RunResult, StepCallback, run_closed_loop
 from ssmr_mj.scenario.core import Scenario
 from ssmr_mj.task.controller import Controller, Trajectory
-from ssmr_mj.task.metrics import METRIC_UNITS
+from ssmr_mj.task.metrics import METRIC_UNITS, event_metrics
+
+if TYPE_CHECKING:  # an annotation only: the run layer does not import the log's sink
+    from ssmr_mj.log.mcap.sink import MessageSink
 
 STATUS_COMPLETED = "completed"
 """The run reached its duration."""
@@ -240,9 +243,14 @@ def run_scenario(
                 start=built.start,
                 seed=built.seed,
                 controller_robot=built.controller_robot,
-                on_step=_chain(log.on_step if log is not None else None, on_step),
+                on_step=_chain(
+                    log.on_step if log is not None else None,
+                    _notices_to_events(built.controller, plant),
+                    on_step,
+                ),
                 record_internals=record_internals,
             )
+            outcome.result.metrics.update(event_metrics(plant.records))
             if log is not None:
                 log.on_finish(outcome.result)
         outcome.status = STATUS_COMPLETED
@@ -254,6 +262,20 @@ def run_scenario(
         outcome.events = list(plant.records)
     outcome.wall_s = time.perf_counter() - start_wall
     return outcome
+
+
+def _notices_to_events(controller: Controller, plant: EventPlant) -> StepCallback:
+    """Returns a step callback that records what the controller detected as run events.
+
+    The one place notices are collected: they join the faults' own records (the run's events,
+    its log's /events through ``plant.on_event``, and ``event_metrics``).
+    """
+
+    def collect(t: float, obs: Observation, command: np.ndarray, internals: dict) -> None:
+        for message in controller.notices():
+            plant.record(t, f"controller: {message}")
+
+    return collect
 
 
 def _chain(*callbacks: StepCallback | None) -> StepCallback | None:
@@ -391,6 +413,7 @@ def run_and_report(
     as_json: bool = False,
     out_dir: str | os.PathLike[str] | None = "logs",
     log_rate: int = 5,
+    sinks: Sequence[MessageSink] = (),
 ) -> int:
     """Runs one scenario for ``ssmr run`` and prints its outcome.
 
@@ -402,6 +425,7 @@ def run_and_report(
         as_json: print one JSON object.
         out_dir: folder of the run's ``.mcap`` log; None: no log.
         log_rate: plotting channels every this many control periods.
+        sinks: where every logged message goes too (``ssmr run --live``'s server).
 
     Returns:
         0 if the run completed, 1 if it diverged or failed (the reason goes to stderr).
@@ -412,7 +436,7 @@ def run_and_report(
     factory: LoggerFactory | None = None
     if out_dir is not None:
         path = default_log_path(scenario.controller.name, scenario.name, out_dir)
-        factory = scenario_logger(path, plot_every=log_rate)
+        factory = scenario_logger(path, plot_every=log_rate, sinks=sinks)
     try:
         outcome = run_scenario(scenario, logger_factory=factory)
     finally:
