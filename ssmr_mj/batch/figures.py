@@ -398,7 +398,9 @@ def _draw_panel(
             continue
         value = run.metrics.get(metric)
         if value is None or not math.isfinite(value) or value <= 0:
-            missing.append({"run_id": run.run_id, "value": value})  # log scale: not drawable
+            # no value (NaN is stored as None, as the records do), or not on a log scale
+            drawable = value is not None and math.isfinite(value)
+            missing.append({"run_id": run.run_id, "value": value if drawable else None})
             continue
         groups.setdefault((run.scenario, run.controller, lay.variant_of(run)), []).append(run)
     points = []

@@ -226,3 +226,23 @@ def test_one_scenario_writes_only_its_figure(tmp_path):
     assert [p["metric"] for p in sidecar["panels"]] == list(FIGURE_METRICS)
     assert sidecar["facet"]["key"] is None and sidecar["variants"] == [{}]
     assert "plant=reference" in sidecar["title"]
+
+
+def test_a_metric_without_a_value_is_listed_not_drawn(tmp_path):
+    batch = load_batch("paper")
+    tasks = [
+        t
+        for t in expand_batch(batch)
+        if t.labels["scenario"] == "s-flat" and t.scenario.plant == "reference"
+    ]  # three controllers
+    records = fake_records(tasks)
+    records[0]["metrics"]["e_r_rms"] = float("nan")  # e.g. a metric with nothing to score
+    records[1]["metrics"]["e_r_rms"] = None
+    (png,) = write_figures(tmp_path / "plots", batch, tasks, records)
+    sidecar = json.loads(png.with_suffix(".json").read_text())
+    (panel,) = [p for p in sidecar["panels"] if p["metric"] == "e_r_rms"]
+    assert panel["missing"] == [
+        {"run_id": tasks[0].run_id, "value": None},
+        {"run_id": tasks[1].run_id, "value": None},
+    ]
+    assert [p["run_id"] for p in panel["points"]] == [tasks[2].run_id]
