@@ -106,9 +106,13 @@ def test_torques_figure_has_a_panel_per_wheel_and_shows_the_lost_motor(lost_whee
         assert np.array_equal(command.get_ydata(), run.motor_torque_nm[:, i])
         (event,) = [ln for ln in fig.axes[i].get_lines() if ln.get_gid() == EVENT_GID]
         assert event.get_xdata()[0] == pytest.approx(FAULT_T_S)
-    # The events are numbered on the axes and listed under the figure.
-    assert "1: t = 1.00 s, wheel_torque_loss wheel=fl, factor=0.0" in fig.get_supxlabel()
-    assert [t.get_text() for t in fig.axes[0].texts] == ["1"]
+        assert sum((ln.get_gid() or "").startswith("event|") for ln in fig.axes[i].lines) == 2
+    # The events are numbered on the axes (the fault and the controller's detection 30 ms
+    # later share a label) and listed under the figure.
+    listed = fig.get_supxlabel()
+    assert "1: t = 1.00 s, wheel_torque_loss wheel=fl, factor=0.0" in listed
+    assert "2: t = 1.03 s, controller: wheel fault: fl gives no torque" in listed
+    assert [t.get_text() for t in fig.axes[0].texts] == ["1,2"]
     (applied,) = lines(fig, "fl|run|applied")
     t, tau = applied.get_data()
     after = t >= FAULT_T_S + 0.011
