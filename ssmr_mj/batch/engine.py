@@ -5,8 +5,10 @@ Output folder::
     <out>/manifest.json        what ran, where, how, with which status (written first and last)
     <out>/journal.jsonl        one line per finished run, appended as it finishes
     <out>/results.csv          one row per run: labels, status, reason, every metric (bit-exact)
-    <out>/results.md           the same with the paper's metrics, for reading
-    <out>/plots/<metric>.png   error distributions per scenario and controller
+    <out>/results.md           the same with the paper's metrics, for reading, and the runs of
+                               the paper's setting beside its Tables 2 and 3
+    <out>/plots/scenario-<name>.png, <metric>.png   the controllers side by side (+ .json:
+                               exactly what is drawn)
     <out>/runs/<run_id>.json   each run's record
     <out>/logs/<run_id>.mcap   each run's log (written by the worker)
     <out>/.batch.lock          held (flock) while a batch runs there: one batch at a time
@@ -52,17 +54,12 @@ from ssmr_mj.batch.executors import (
     warm_up_process_pool,
 )
 from ssmr_mj.batch.expand import BatchPlan, RunTask
+from ssmr_mj.batch.figures import FIGURE_METRICS, figure_runs, write_figure_runs
 from ssmr_mj.batch.identity import code_identity
 from ssmr_mj.batch.journal import JOURNAL_NAME, Journal
 from ssmr_mj.batch.outdir import BatchOutputError, check_out_dir, claim_out_dir
-from ssmr_mj.batch.outputs import (
-    PlotValues,
-    ResultTables,
-    label_columns,
-    metric_columns,
-    write_manifest,
-    write_plots,
-)
+from ssmr_mj.batch.outputs import ResultTables, label_columns, metric_columns, write_manifest
+from ssmr_mj.batch.paper_table import paper_runs, paper_section
 from ssmr_mj.batch.signals import BatchInterrupted, termination_signals
 from ssmr_mj.batch.spec import BatchSpec
 from ssmr_mj.batch.worker import run_task
@@ -462,7 +459,12 @@ def _records(out: Path, plan: BatchPlan, runs: RunList) -> Iterator[tuple[dict, 
 def _write_outputs(
     out: Path, batch: BatchSpec, plan: BatchPlan, runs: RunList
 ) -> tuple[dict[str, Any], dict[str, int]]:
-    """Writes the tables and plots in two passes over the records; returns files and counts."""
+    """Writes the tables and figures in two passes over the records; returns files and counts.
+
+    The second pass builds each run again (for the figures' settings and the paper table):
+    linear in runs. What the figures keep of a run is its labels, settings, status and their
+    four metrics; the paper table keeps only the runs of the paper's setting.
+    """
     files: dict[str, Any] = {
         "manifest": out / "manifest.json",
         "csv": out / "results.csv",
@@ -471,17 +473,23 @@ def _write_outputs(
     }
     metrics = metric_columns(record for record, _ in _records(out, plan, runs))
     extra = label_columns(plan.labels(index) for index in runs.indices[:1])
-    values = PlotValues()
+    figures = []
+    paper = []
     counts: dict[str, int] = {}
     with ResultTables(
         files["csv"], files["markdown"], title=f"Batch {batch.name}", extra=extra, metrics=metrics
     ) as tables:
-        for record, labels in _records(out, plan, runs):
-            tables.add(record, labels)
-            values.add(record, labels)
+        for index, run_id in zip(runs.indices, runs.run_ids, strict=True):
+            record = _record_or_failed(out, run_id)
+            task = plan.task(index)
+            tables.add(record, task.labels)
+            drawn = {k: v for k, v in (record.get("metrics") or {}).items() if k in FIGURE_METRICS}
+            figures += figure_runs([task], [{"status": record.get("status"), "metrics": drawn}])
+            paper += paper_runs([task], [record])
             status = record.get("status") or STATUS_FAILED
             counts[status] = counts.get(status, 0) + 1
-    files["plots"] = write_plots(out / "plots", values)
+        tables.sections = [paper_section(paper)]
+    files["plots"] = write_figure_runs(out / "plots", batch, figures)
     return files, counts
 
 

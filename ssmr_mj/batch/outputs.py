@@ -1,12 +1,13 @@
-"""What a batch writes: the manifest (JSON), the results table (CSV, Markdown), summary plots.
+"""What a batch writes: the manifest (JSON) and the results table (CSV, Markdown).
 
 Every file is written atomically (``<name>.part``, then a rename), so a killed batch leaves
 either the previous version or the new one, never half a file. The table holds only what the
 runs compute (no wall-clock times), so the same batch gives the same table byte for byte on
 every backend and after ``--resume``.
 
-Everything is written row by row from an iterator of runs (``ResultTables``, ``PlotValues``,
+Everything is written row by row from an iterator of runs (``ResultTables``,
 ``write_manifest``'s ``runs``): no table is held in memory, and the time is linear in runs.
+The figures are ``ssmr_mj.batch.figures``'.
 """
 
 from __future__ import annotations
@@ -15,17 +16,12 @@ import contextlib
 import csv
 import json
 import math
-import os
-from array import array
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
 from ssmr_mj.run.scenario_run import STATUS_COMPLETED, atomic_file
 from ssmr_mj.task.metrics import METRIC_UNITS, PAPER_METRIC_KEYS
-
-PLOT_METRICS = ("e_pos_rms", "e_x_rms", "e_y_rms", "e_r_rms")
-"""Metrics drawn in the summary plots, one figure each."""
 
 MARKDOWN_METRICS = (*PAPER_METRIC_KEYS, "e_pos_rms", "e_pos_max")
 """Metric columns of the Markdown table (the CSV has them all)."""
@@ -126,6 +122,9 @@ class ResultTables:
         self._md_metrics = [k for k in MARKDOWN_METRICS if k in metrics]
         self._counts: dict[str, int] = {}
         self._stack = contextlib.ExitStack()
+        self.sections: list[str] = []
+        """More Markdown after the table (e.g. ``paper_table.paper_section``), set before the
+        block ends."""
 
     def __enter__(self) -> ResultTables:
         """Opens both files (as ``.part``) and writes their headers."""
@@ -163,6 +162,9 @@ class ResultTables:
         if exc[0] is None:
             counts = ", ".join(f"{n} {s}" for s, n in sorted(self._counts.items()))
             self._md.write(f"\nRuns: {counts}\n")
+            sections = [section for section in self.sections if section]
+            if sections:
+                self._md.write("\n" + "\n".join(sections))
         return self._stack.__exit__(*exc)
 
 
@@ -183,100 +185,3 @@ def write_manifest(
         for index, entry in enumerate(runs):
             handle.write(("\n  " if index == 0 else ",\n  ") + json.dumps(entry, allow_nan=False))
         handle.write("\n ]\n}\n")
-
-
-class PlotValues:
-    """The values the summary plots need, gathered one run at a time.
-
-    Per (scenario, controller), in first-seen order, each metric of ``PLOT_METRICS`` of the
-    completed runs (positive values only: the axes are logarithmic), in table order. Eight
-    bytes a value: the only thing a batch keeps per run while it writes its outputs.
-    """
-
-    def __init__(self) -> None:
-        self.groups: dict[tuple[str, str], dict[str, array]] = {}
-
-    def add(self, record: dict[str, Any], label: dict[str, Any]) -> None:
-        """Takes one run's values if it completed."""
-        if record.get("status") != STATUS_COMPLETED:
-            return
-        key = (label["scenario"], label["controller"])
-        group = self.groups.get(key)
-        if group is None:
-            group = self.groups[key] = {m: array("d") for m in PLOT_METRICS}
-        metrics = record.get("metrics") or {}
-        for metric in PLOT_METRICS:
-            value = metrics.get(metric)
-            if value is not None and value > 0:
-                group[metric].append(value)
-
-
-def write_plots(out_dir: Path, values: PlotValues) -> list[Path]:
-    """Writes one figure per metric of ``PLOT_METRICS``; returns the files.
-
-    Each shows the metric's distribution per scenario and controller: the runs as points, and
-    a box where there are at least three.
-    """
-    os.environ.setdefault("MPLBACKEND", "Agg")
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    scenarios = list(dict.fromkeys(scenario for scenario, _ in values.groups))
-    controllers = list(dict.fromkeys(controller for _, controller in values.groups))
-    files: list[Path] = []
-    if not values.groups:
-        return files
-    out_dir.mkdir(parents=True, exist_ok=True)
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    width = 0.8 / max(1, len(controllers))
-    for metric in PLOT_METRICS:
-        labelled: set[str] = set()
-        fig, ax = plt.subplots(figsize=(max(6.0, 1.2 * len(scenarios) * len(controllers)), 4.5))
-        drawn = False
-        for ci, controller in enumerate(controllers):
-            for si, scenario in enumerate(scenarios):
-                group = values.groups.get((scenario, controller))
-                points = list(group[metric]) if group is not None else []
-                if not points:
-                    continue
-                x = si + (ci - (len(controllers) - 1) / 2) * width
-                colour = colours[ci % len(colours)]
-                if len(points) >= 3:
-                    ax.boxplot(
-                        points,
-                        positions=[x],
-                        widths=width * 0.8,
-                        showfliers=False,
-                        medianprops={"color": colour},
-                    )
-                # deterministic jitter so overlapping points stay visible
-                offsets = [((k * 0.618) % 1.0 - 0.5) * width * 0.6 for k in range(len(points))]
-                ax.scatter(
-                    [x + o for o in offsets],
-                    points,
-                    s=14,
-                    color=colour,
-                    alpha=0.8,
-                    label=None if controller in labelled else controller,
-                )
-                labelled.add(controller)
-                drawn = True
-        if not drawn:
-            plt.close(fig)
-            continue
-        ax.set_xticks(range(len(scenarios)), scenarios, rotation=20, ha="right")
-        ax.set_yscale("log")
-        ax.set_ylabel(f"{metric} ({METRIC_UNITS.get(metric, '')})")
-        ax.set_title(f"{metric} per scenario and controller")
-        ax.legend(fontsize=8)
-        ax.grid(True, axis="y", which="both", alpha=0.3)
-        fig.tight_layout()
-        path = out_dir / f"{metric}.png"
-        part = path.with_name(path.stem + ".part.png")
-        fig.savefig(part, dpi=110)
-        plt.close(fig)
-        os.replace(part, path)
-        files.append(path)
-    return files
