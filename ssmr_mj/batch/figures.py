@@ -11,8 +11,9 @@ What varies between the runs of a figure is drawn, and only that. The controller
 colour (the same in every figure). Of the other dimensions (the batch's sweep keys, such as
 ``plant``, ``terrain.seed`` or a swept gain), the first with at most ``MAX_FACETS`` values is a
 column of panels per value (``plant`` first, if it varies); each combination of the remaining
-ones is a marker, named in the legend. Monte Carlo draws are a distribution: their points and,
-from three on, a box. A run that diverged or failed has no metric: it is an ``x`` at the top of
+ones is a marker, named in the legend. Monte Carlo draws, and a dimension with more values
+than ``MAX_VARIANTS``, are a distribution: their points and, from three on, a box. A run
+that diverged or failed has no metric: it is an ``x`` at the top of
 its panel. What does not vary (plant, terrain, seed, run length, a sweep key with one value)
 is stated in the title. In the ``<metric>`` figures a scenario's own settings that differ
 between scenarios (a plant, a terrain) are written under its name on the x axis.
@@ -46,6 +47,10 @@ MAX_FACETS = 6
 
 MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*", "h", "<", ">", "p", "d", "8")
 """Marker of each variant, in order (then again, unfilled)."""
+
+MAX_VARIANTS = 2 * len(MARKERS)
+"""A dimension with more values than this is drawn as a distribution (points and a box, as
+Monte Carlo draws), not as one marker per value: the figures' cost stays linear in runs."""
 
 FACET_FIRST = "plant"
 """The dimension that becomes the columns when it varies (the plants differ most)."""
@@ -164,8 +169,11 @@ def layout(runs: Sequence[FigureRun], draw_keys: Sequence[str] = ()) -> Layout:
     keys = list(dict.fromkeys(k for run in runs for k in run.dims))
     values = {k: list(dict.fromkeys(_text(run.dims.get(k)) for run in runs)) for k in keys}
     varying = [k for k in keys if len(values[k]) > 1]
-    draws = [k for k in varying if k in draw_keys]
-    categorical = [k for k in varying if k not in draw_keys]
+    # A dimension with more values than there are markers is a distribution too (a sweep of
+    # 1000 seeds is one cloud per controller, not 1000 legend entries and 4000 scatter calls).
+    many = [k for k in varying if len(values[k]) > MAX_VARIANTS]
+    draws = [k for k in varying if k in draw_keys or k in many]
+    categorical = [k for k in varying if k not in draws]
     facets = [k for k in categorical if len(values[k]) <= MAX_FACETS]
     facet = FACET_FIRST if FACET_FIRST in facets else next(iter(facets), None)
     variant_keys = [k for k in categorical if k != facet]

@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 
 from ssmr_mj.batch import expand_batch, load_batch, run_batch
-from ssmr_mj.batch.figures import FIGURE_METRICS, comparison_figure, figure_runs, write_figures
+from ssmr_mj.batch.figures import (
+    FIGURE_METRICS,
+    MAX_VARIANTS,
+    comparison_figure,
+    figure_runs,
+    layout,
+    write_figures,
+)
 
 SWEPT = """
 [batch]
@@ -246,3 +253,21 @@ def test_a_metric_without_a_value_is_listed_not_drawn(tmp_path):
         {"run_id": tasks[1].run_id, "value": None},
     ]
     assert [p["run_id"] for p in panel["points"]] == [tasks[2].run_id]
+
+
+def test_a_sweep_of_many_values_is_one_distribution_not_a_marker_each(tmp_path):
+    # 40 seeds: more values than MAX_VARIANTS, so one cloud (and box) per controller instead
+    # of 40 legend entries and a scatter call each (a 10,000-run sweep stays linear).
+    (tmp_path / "many.toml").write_text(
+        '[batch]\nscenarios = ["s-flat"]\ncontrollers = ["kinematic_pid", "dynamic_arc"]\n'
+        '[batch.set]\nduration_s = 1.0\nplant = "reference"\n[sweep]\nseed = '
+        f"{list(range(40))}\n"
+    )
+    tasks = expand_batch(load_batch(tmp_path / "many.toml"))
+    runs = figure_runs(tasks, fake_records(tasks))
+    lay = layout(runs)
+    assert 40 > MAX_VARIANTS and lay.draw_keys == ["seed"] and lay.variants == [{}]
+    fig, sidecar = comparison_figure(runs, ["e_x_rms"], title="many", draw_keys=[])
+    points = scatter_points(fig)
+    assert len(points) == 80  # every run still drawn
+    assert len({gid for gid, *_ in points}) == 2  # in one collection per controller
