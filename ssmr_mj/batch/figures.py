@@ -35,7 +35,7 @@ from typing import Any
 
 from ssmr_mj.batch.expand import RunTask
 from ssmr_mj.batch.spec import BatchSpec
-from ssmr_mj.run.scenario_run import STATUS_COMPLETED, write_text_atomic
+from ssmr_mj.run.scenario_run import STATUS_COMPLETED, atomic_file
 from ssmr_mj.scenario.core import Scenario
 from ssmr_mj.task.metrics import METRIC_UNITS
 
@@ -460,8 +460,11 @@ def _save(fig: Any, sidecar: dict[str, Any], path: Path) -> Path:
     fig.savefig(part, dpi=110)
     plt.close(fig)
     os.replace(part, path)
-    text = json.dumps(sidecar, indent=1, allow_nan=False, default=str)
-    write_text_atomic(path.with_suffix(".json"), text + "\n")
+    # Streamed into the file: an indented dump of a large batch's points built as one string
+    # (and its chunks) took ~10 kB a run of the driver's memory.
+    with atomic_file(path.with_suffix(".json")) as handle:
+        json.dump(sidecar, handle, indent=1, allow_nan=False, default=str)
+        handle.write("\n")
     return path
 
 
