@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 LOCK := requirements.lock
 # Every extra the tests use: the lock holds all of them, so a fresh clone tests what CI tests.
-LOCK_EXTRAS := test,ray,video
+LOCK_EXTRAS := test,ray,video,gym
 LOCK_VENV := .venv-lock
 
 .PHONY: demo drive test lint format bench mjcf docs lock clean
