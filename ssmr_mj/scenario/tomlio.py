@@ -1,4 +1,4 @@
-"""Strict TOML tables: plain values checked against dataclass fields, and a TOML writer.
+"""Strict TOML tables: plain values checked against dataclass fields, and TOML out.
 
 Scenario and batch files are parsed with ``tomllib`` into plain dicts; ``build_dataclass``
 turns a table into a frozen dataclass, checking every key against the dataclass's fields, every
@@ -13,8 +13,8 @@ value against the field's type hint and against the field's ``metadata`` bounds:
 | ``pattern``   | regular expression a string must match whole |
 
 Every failure is one ``ConfigError`` line: ``<where>: <what is allowed>, got <value>``, where
-``where`` is the key path (``events[2].t_s``). ``dumps`` writes nested dicts back as TOML that
-``tomllib`` reads to the same dicts (floats via ``repr``, so bit-exact).
+``where`` is the key path (``events[2].t_s``). ``dumps`` writes nested dicts back as TOML
+(``tomli_w``) that ``tomllib`` reads to the same dicts (floats via ``repr``, so bit-exact).
 """
 
 from __future__ import annotations
@@ -27,6 +27,8 @@ import types
 import typing
 from collections.abc import Mapping
 from typing import Any
+
+import tomli_w
 
 from ssmr_mj.errors import ConfigError
 
@@ -304,87 +306,17 @@ def to_plain(value: Any) -> Any:
 # --------------------------------------------------------------------------------------------
 # writer
 # --------------------------------------------------------------------------------------------
-def _key(key: str) -> str:
-    return key if _BARE_KEY.fullmatch(key) else _string(key)
-
-
-def _string(text: str) -> str:
-    out = ['"']
-    for ch in text:
-        code = ord(ch)
-        if ch == '"':
-            out.append('\\"')
-        elif ch == "\\":
-            out.append("\\\\")
-        elif ch == "\n":
-            out.append("\\n")
-        elif ch == "\t":
-            out.append("\\t")
-        elif code < 0x20 or code == 0x7F:
-            out.append(f"\\u{code:04x}")
-        else:
-            out.append(ch)
-    out.append('"')
-    return "".join(out)
-
-
-def _value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "nan"
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        return repr(value)
-    if isinstance(value, str):
-        return _string(value)
-    if isinstance(value, list | tuple):
-        return "[" + ", ".join(_value(v) for v in value) + "]"
-    if isinstance(value, Mapping):
-        return "{" + ", ".join(f"{_key(str(k))} = {_value(v)}" for k, v in value.items()) + "}"
-    raise ConfigError(f"cannot write {type(value).__name__} {short_repr(value)} as TOML")
-
-
-def _is_table_array(value: Any) -> bool:
-    return isinstance(value, list) and bool(value) and all(isinstance(v, Mapping) for v in value)
-
-
-def _emit(lines: list[str], path: list[str], table: Mapping[str, Any], array: bool) -> None:
-    scalars = [
-        (k, v)
-        for k, v in table.items()
-        if not isinstance(v, Mapping) and not _is_table_array(v) and v is not None
-    ]
-    tables = [(k, v) for k, v in table.items() if isinstance(v, Mapping)]
-    arrays = [(k, v) for k, v in table.items() if _is_table_array(v)]
-    header = ".".join(_key(p) for p in path)
-    if array:
-        lines.append(f"[[{header}]]")
-    elif path and (scalars or not (tables or arrays)):
-        lines.append(f"[{header}]")
-    for key, value in scalars:
-        lines.append(f"{_key(key)} = {_value(value)}")
-    for key, value in tables:
-        if lines and lines[-1] != "":
-            lines.append("")
-        _emit(lines, [*path, key], value, False)
-    for key, items in arrays:
-        for item in items:
-            if lines and lines[-1] != "":
-                lines.append("")
-            _emit(lines, [*path, key], item, True)
-
-
 def dumps(data: Mapping[str, Any]) -> str:
-    """Returns ``data`` (nested dicts of TOML values) as TOML text.
+    """Returns ``data`` (nested dicts of TOML values) as TOML text, written by ``tomli_w``.
 
-    Tables become ``[a.b]`` sections, non-empty lists of tables ``[[a.b]]`` arrays, other
-    lists inline arrays; floats are written with ``repr`` so ``tomllib`` reads them back
-    bit-exact. None values are left out.
+    Dataclasses become tables and tuples arrays (``to_plain``), None values are left out
+    (TOML has no null). ``tomli_w`` writes floats with ``repr``, so ``tomllib`` reads them
+    back bit-exact.
+
+    Raises:
+        ConfigError: a value TOML cannot hold (None inside an array, an object).
     """
-    lines: list[str] = []
-    _emit(lines, [], to_plain(data), False)
-    return "\n".join(lines).strip() + "\n"
+    try:
+        return tomli_w.dumps(to_plain(data))
+    except (TypeError, ValueError) as error:
+        raise ConfigError(f"cannot write as TOML: {one_line(str(error))}") from None
