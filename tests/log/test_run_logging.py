@@ -3,7 +3,6 @@
 import io
 import json
 import math
-from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -11,22 +10,13 @@ import pytest
 from mcap.reader import make_reader
 
 from ssmr_mj import cli
-from ssmr_mj.log.mcap import open_log, schemas
-from ssmr_mj.log.mcap.validate import errors
-from ssmr_mj.log.run import EXTRA_CHANNELS
+from ssmr_mj.log.mcap import open_log
 from ssmr_mj.log.scenario import scenario_logger
 from ssmr_mj.run.registry import allow_import
 from ssmr_mj.run.scenario_run import run_scenario
 from ssmr_mj.scenario.core import scenario_from_dict
 from ssmr_mj.task.controller import Controller
 
-FOXGLOVE = Path(__file__).parents[1] / "data" / "foxglove"
-PUBLISHED = {
-    f"foxglove.{name}": json.loads((FOXGLOVE / f"{name}.json").read_text())
-    for name in ("FrameTransforms", "PoseInFrame", "SceneUpdate", "Log")
-}
-OUR_SCHEMAS = {spec.topic: spec.schema for spec in schemas.CHANNELS}
-OUR_SCHEMAS.update({topic: schema for topic, schema, _ in EXTRA_CHANNELS})
 PER_PERIOD = ("/tf", "/pose", "/reference_pose", "/wheels", "/body", "/command")
 PER_PERIOD += ("/controller", "/tracking", "/replay")
 
@@ -95,23 +85,6 @@ def test_frames_are_world_chassis_arms_wheels(mujoco_log):
     assert [base[k] for k in "xyz"] == [pose["pose"]["position"][k] for k in "xyz"]
     arm = next(t for t in tf["transforms"] if t["child_frame_id"] == "fl_arm")
     assert arm["translation"] == {"x": 0.45, "y": 0.15, "z": -0.05}
-
-
-def test_every_message_is_valid_json_against_foxglove_and_our_schemas(mujoco_log):
-    path, _ = mujoco_log
-    with open(path, "rb") as f:
-        reader = make_reader(f)
-        summary = reader.get_summary()
-        names = {cid: summary.schemas[c.schema_id].name for cid, c in summary.channels.items()}
-        seen = set()
-        for _, channel, message in reader.iter_messages():
-            data = _strict_json(message.data)
-            assert errors(data, OUR_SCHEMAS[channel.topic]) == [], channel.topic
-            published = PUBLISHED.get(names[channel.id])
-            if published is not None:
-                assert errors(data, published) == [], channel.topic
-                seen.add(names[channel.id])
-    assert seen == set(PUBLISHED)
 
 
 def test_metadata_and_attachments(mujoco_log):

@@ -1,10 +1,10 @@
 """The JSON Schemas written into every log: Foxglove's well-known ones and the project's own.
 
-Foxglove and Lichtblick recognise ``foxglove.*`` schemas by name, so the schema data stored in
-the file only has to describe what we write. The ``foxglove.*`` schemas below are faithful
-subsets of the published ones (same titles, types and ``required`` lists for the parts we use);
-``tests/log/test_mcaplog_schemas.py`` checks them and every message we write against the published
-files in ``tests/data/foxglove/``.
+Foxglove and Lichtblick recognise ``foxglove.*`` schemas by name. The schema data we store for
+them is the published JSON Schema itself (``foxglove/*.json`` beside this module, verbatim from
+``@foxglove/schemas``), not a subset of our own, so a tool that reads the schema from the file
+sees Foxglove's definition and there is nothing to keep in step by hand.
+``tests/log/test_foxglove_schemas.py`` validates every message of real logs against them.
 
 The project's own channels are named ``ssmr_mj.*``. Wheel-indexed arrays are ordered
 fl, fr, rl, rr; every number may be ``null`` where the simulation produced NaN or inf.
@@ -14,214 +14,31 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 SCHEMA_ENCODING = "jsonschema"
 MESSAGE_ENCODING = "json"
 
 
-def _time(description: str) -> dict[str, Any]:
-    return {
-        "type": "object",
-        "title": "time",
-        "description": description,
-        "properties": {
-            "sec": {"type": "integer", "minimum": 0},
-            "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999},
-        },
-    }
+FOXGLOVE_SCHEMA_DIR = Path(__file__).with_name("foxglove")
+"""The published Foxglove JSON Schemas, verbatim (tests/data/foxglove/README.md: provenance)."""
 
 
-def _xyz(title: str) -> dict[str, Any]:
-    return {
-        "title": title,
-        "type": "object",
-        "properties": {k: {"type": "number"} for k in "xyz"},
-        "required": ["x", "y", "z"],
-    }
+def published_schema(name: str) -> dict[str, Any]:
+    """Returns the published JSON Schema of ``foxglove.<name>`` (e.g. ``"SceneUpdate"``).
+
+    Raises:
+        FileNotFoundError: no published copy of that schema is vendored.
+    """
+    text = (FOXGLOVE_SCHEMA_DIR / f"{name}.json").read_text(encoding="utf-8")
+    return json.loads(text)
 
 
-def _quaternion() -> dict[str, Any]:
-    return {
-        "title": "foxglove.Quaternion",
-        "type": "object",
-        "properties": {k: {"type": "number"} for k in "xyzw"},
-        "required": ["x", "y", "z", "w"],
-    }
-
-
-def _pose() -> dict[str, Any]:
-    return {
-        "title": "foxglove.Pose",
-        "type": "object",
-        "properties": {"position": _xyz("foxglove.Vector3"), "orientation": _quaternion()},
-        "required": ["position", "orientation"],
-    }
-
-
-def _color() -> dict[str, Any]:
-    return {
-        "title": "foxglove.Color",
-        "type": "object",
-        "properties": {k: {"type": "number"} for k in "rgba"},
-        "required": ["r", "g", "b", "a"],
-    }
-
-
-_INDICES = {"type": "array", "items": {"type": "integer", "minimum": 0}}
-
-FRAME_TRANSFORMS: dict[str, Any] = {
-    "title": "foxglove.FrameTransforms",
-    "description": "An array of FrameTransform messages",
-    "type": "object",
-    "properties": {
-        "transforms": {
-            "type": "array",
-            "items": {
-                "title": "foxglove.FrameTransform",
-                "type": "object",
-                "properties": {
-                    "timestamp": _time("Timestamp of transform"),
-                    "parent_frame_id": {"type": "string"},
-                    "child_frame_id": {"type": "string"},
-                    "translation": _xyz("foxglove.Vector3"),
-                    "rotation": _quaternion(),
-                },
-                "required": [
-                    "timestamp",
-                    "parent_frame_id",
-                    "child_frame_id",
-                    "translation",
-                    "rotation",
-                ],
-            },
-        }
-    },
-    "required": ["transforms"],
-}
-
-POSE_IN_FRAME: dict[str, Any] = {
-    "title": "foxglove.PoseInFrame",
-    "description": "A timestamped pose for an object or reference frame in 3D space",
-    "type": "object",
-    "properties": {
-        "timestamp": _time("Timestamp of pose"),
-        "frame_id": {"type": "string"},
-        "pose": _pose(),
-    },
-    "required": ["timestamp", "frame_id", "pose"],
-}
-
-LOG: dict[str, Any] = {
-    "title": "foxglove.Log",
-    "description": "A log message",
-    "type": "object",
-    "properties": {
-        "timestamp": _time("Timestamp of log message"),
-        "level": {"title": "foxglove.LogLevel", "oneOf": [{"const": i} for i in range(6)]},
-        "message": {"type": "string"},
-        "name": {"type": "string"},
-        "file": {"type": "string"},
-        "line": {"type": "integer", "minimum": 0},
-    },
-    "required": ["timestamp", "level", "message", "name", "file", "line"],
-}
-
-_LINE = {
-    "title": "foxglove.LinePrimitive",
-    "type": "object",
-    "properties": {
-        "type": {"title": "foxglove.LineType", "oneOf": [{"const": i} for i in range(3)]},
-        "pose": _pose(),
-        "thickness": {"type": "number"},
-        "scale_invariant": {"type": "boolean"},
-        "points": {"type": "array", "items": _xyz("foxglove.Point3")},
-        "color": _color(),
-        "colors": {"type": "array", "items": _color()},
-        "indices": _INDICES,
-    },
-    "required": [
-        "type",
-        "pose",
-        "thickness",
-        "scale_invariant",
-        "points",
-        "color",
-        "colors",
-        "indices",
-    ],
-}
-
-_TRIANGLES = {
-    "title": "foxglove.TriangleListPrimitive",
-    "type": "object",
-    "properties": {
-        "pose": _pose(),
-        "points": {"type": "array", "items": _xyz("foxglove.Point3")},
-        "color": _color(),
-        "colors": {"type": "array", "items": _color()},
-        "indices": _INDICES,
-    },
-    "required": ["pose", "points", "color", "colors", "indices"],
-}
-
-_ENTITY_REQUIRED = [
-    "timestamp",
-    "frame_id",
-    "id",
-    "lifetime",
-    "frame_locked",
-    "metadata",
-    "arrows",
-    "cubes",
-    "spheres",
-    "cylinders",
-    "lines",
-    "triangles",
-    "texts",
-    "models",
-]
-
-SCENE_UPDATE: dict[str, Any] = {
-    "title": "foxglove.SceneUpdate",
-    "description": "An update to the entities displayed in a 3D scene",
-    "type": "object",
-    "properties": {
-        "deletions": {"type": "array"},
-        "entities": {
-            "type": "array",
-            "items": {
-                "title": "foxglove.SceneEntity",
-                "type": "object",
-                "properties": {
-                    "timestamp": _time("Timestamp of the entity"),
-                    "frame_id": {"type": "string"},
-                    "id": {"type": "string"},
-                    "lifetime": {
-                        "type": "object",
-                        "title": "duration",
-                        "properties": {
-                            "sec": {"type": "integer"},
-                            "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999},
-                        },
-                    },
-                    "frame_locked": {"type": "boolean"},
-                    "metadata": {"type": "array"},
-                    "arrows": {"type": "array"},
-                    "cubes": {"type": "array"},
-                    "spheres": {"type": "array"},
-                    "cylinders": {"type": "array"},
-                    "lines": {"type": "array", "items": _LINE},
-                    "triangles": {"type": "array", "items": _TRIANGLES},
-                    "texts": {"type": "array"},
-                    "models": {"type": "array"},
-                },
-                "required": _ENTITY_REQUIRED,
-            },
-        },
-    },
-    "required": ["deletions", "entities"],
-}
+FRAME_TRANSFORMS = published_schema("FrameTransforms")
+POSE_IN_FRAME = published_schema("PoseInFrame")
+LOG = published_schema("Log")
+SCENE_UPDATE = published_schema("SceneUpdate")
 
 # The project's own schemas. ``null`` stands for a non-finite value (see jsonsafe.py).
 _NUMBER = {"type": ["number", "null"]}
