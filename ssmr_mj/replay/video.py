@@ -5,7 +5,7 @@ and ``/wheels`` (motor angles, for the pulleys), with ``mj_kinematics`` on the l
 model (``model.mjb``; the reference plant, which has none, is drawn with the default MuJoCo
 robot on flat ground). The reference path (blue) and the tracked point's trail (orange) are
 drawn as capsules added to the scene (``mjv_connector``). Frames go to a GIF (Pillow) or an
-MP4 (ffmpeg from ``imageio-ffmpeg`` or the PATH).
+MP4 (``imageio_ffmpeg.write_frames``, the ``video`` extra).
 
 Rendering needs ``MUJOCO_GL=egl`` (or another offscreen backend) set before MuJoCo is
 imported, which the ``ssmr`` command has done long before ``replay`` runs, so
@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -42,13 +41,13 @@ VIDEO_SUFFIXES = (".gif", ".mp4")
 
 
 def ffmpeg_executable() -> str | None:
-    """Returns an ffmpeg binary: imageio-ffmpeg's, else one on the PATH, else None."""
+    """Returns the ffmpeg that MP4s are written with (imageio-ffmpeg's), or None without it."""
     try:
         import imageio_ffmpeg  # type: ignore[import-not-found]
 
         return str(imageio_ffmpeg.get_ffmpeg_exe())
     except (ImportError, RuntimeError):
-        return shutil.which("ffmpeg")
+        return None
 
 
 MAX_FPS = 120.0
@@ -142,8 +141,7 @@ def _check_options(out: Path, fps: float, width: int, height: int, speed: float)
         )
     if out.suffix.lower() == ".mp4" and ffmpeg_executable() is None:
         raise ConfigError(
-            "--video .mp4 needs ffmpeg: `pip install 'ssmr-mj[video]'` (imageio-ffmpeg) or "
-            "install ffmpeg; or write a .gif"
+            "--video .mp4 needs imageio-ffmpeg: `pip install 'ssmr-mj[video]'`; or write a .gif"
         )
 
 
@@ -322,40 +320,39 @@ def _write(frames: Any, out: Path, fps: float, width: int, height: int) -> int:
             optimize=False,
         )
         return count
-    exe = ffmpeg_executable()
-    assert exe is not None
-    cmd = [
-        exe,
-        "-y",
-        "-loglevel",
-        "error",
-        "-f",
-        "rawvideo",
-        "-pix_fmt",
-        "rgb24",
-        "-s",
-        f"{width}x{height}",
-        "-r",
-        repr(fps),
-        "-i",
-        "-",
-        "-an",
-        "-vcodec",
-        "libx264",
-        "-pix_fmt",
-        "yuv420p",
-        "-vf",
-        "pad=ceil(iw/2)*2:ceil(ih/2)*2",
+    return _write_mp4(frames, out, fps, width, height)
+
+
+def _write_mp4(frames: Any, out: Path, fps: float, width: int, height: int) -> int:
+    """Encodes RGB frames to H.264 through ``imageio_ffmpeg.write_frames``."""
+    import imageio_ffmpeg
+
+    writer = imageio_ffmpeg.write_frames(
         str(out),
-    ]
-    with subprocess.Popen(cmd, stdin=subprocess.PIPE) as encoder:
-        assert encoder.stdin is not None
+        (width, height),
+        fps=fps,
+        codec="libx264",  # named: imageio's default asks ffmpeg for its encoders first
+        quality=None,  # ffmpeg's own default rate control (libx264: crf 23)
+        # Pad odd sizes to even (yuv420p needs it) rather than let imageio rescale to 16s.
+        macro_block_size=1,
+        output_params=["-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2"],
+        ffmpeg_log_level="error",
+    )
+    count = 0
+    try:
+        writer.send(None)
         for pixels in frames:
-            encoder.stdin.write(np.ascontiguousarray(pixels).tobytes())
+            writer.send(np.ascontiguousarray(pixels))
             count += 1
-        encoder.stdin.close()
-        if encoder.wait() != 0:
-            raise ConfigError(f"--video: ffmpeg failed writing {out}")
+    except OSError as error:  # ffmpeg quit: imageio reports it as a broken pipe
+        reason = str(error).strip().splitlines()[0]
+        raise ConfigError(f"--video: ffmpeg failed writing {out}: {reason}") from None
+    finally:
+        writer.close()  # waits for ffmpeg to finish the file
+    if count == 0:
+        raise ConfigError("--video: the log has no frames")
+    if not out.is_file() or out.stat().st_size == 0:
+        raise ConfigError(f"--video: ffmpeg wrote no {out}")
     return count
 
 

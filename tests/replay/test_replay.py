@@ -5,6 +5,7 @@ import io
 import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -105,6 +106,17 @@ def test_mp4_video_has_the_right_frame_count(figure8, tmp_path):
     )
     frames = int(re.findall(r"frame=\s*(\d+)", probe.stderr)[-1])
     assert frames == frame_times(load_run(path).t_s, 4.0, 1.0).size == 10
+
+
+@pytest.mark.skipif(ffmpeg_executable() is None, reason="no ffmpeg (pip install imageio-ffmpeg)")
+def test_mp4_encoder_failure_is_one_line(figure8, tmp_path, monkeypatch, capsys):
+    path, _ = figure8
+    # An "ffmpeg" that exits at once: imageio-ffmpeg's writer meets a broken pipe.
+    monkeypatch.setenv("IMAGEIO_FFMPEG_EXE", shutil.which("false"))
+    argv = ["replay", str(path), "--video", str(tmp_path / "x.mp4"), "--width", "320"]
+    assert cli.main([*argv, "--fps", "4"]) == 2
+    err = capsys.readouterr().err
+    assert "--video: ffmpeg failed writing" in err and err.count("\n") == 1, err
 
 
 def test_bad_video_name_is_one_line(figure8, capsys):
