@@ -1,131 +1,85 @@
 """The tracking task as a ``dm_env.Environment``: for agents and tools of the dm_control world.
 
-A step holds four motor torques for one control period on the MuJoCo plant. The observation
-is the plant's ``Observation`` plus the tracked point's error to the reference. The reward is
-minus the tracking error in metres. An episode ends after ``duration_s`` or when the
-simulation diverges (a ``PhysicsError``); divergence gives discount 0.
-
-| observation key | shape | unit |
-|---|---|---|
-| pose | (3,) | m, m, rad |
-| body_velocity | (3,) | m/s, m/s, rad/s |
-| wheel_speed_radps, motor_speed_radps | (4,) | rad/s |
-| suspension_deflection_m | (4,) | m |
-| wheel_normal_load_n | (4,) | N |
-| imu_gyro_radps, imu_accel_mps2 | (3,) | rad/s, m/s^2 |
-| tracking_error_m | (2,) | m (o_z - o_d) |
-| reference_velocity_mps | (2,) | m/s |
-
-The action is (4,) motor torques in N m, bounded by the motor limit, ordered fl, fr, rl, rr.
+A thin adapter over ``ssmr_mj.envs.task.TrackingTask`` (observation, action, reward and
+termination are documented there). A lost path or a divergence ends the episode with discount
+0; the scenario's duration ends it with discount 1. Each episode's seed is drawn from the
+adapter's own generator (seeded with ``seed``, default the scenario's), so a fresh adapter
+with the same seed repeats its episodes bit for bit.
 """
 
 from __future__ import annotations
 
-import math
+from collections.abc import Sequence
 
 import dm_env
 import numpy as np
 from dm_env import specs
 
-from ssmr_mj.errors import PhysicsError
-from ssmr_mj.plants.mujoco import Simulation
-from ssmr_mj.plants.observation import Observation
-from ssmr_mj.robot.params import RobotParams
-from ssmr_mj.task.trajectories import initial_state_on_trajectory, make_trajectory
+from ssmr_mj.envs.task import OBSERVATION_SHAPES, TrackingTask
+from ssmr_mj.scenario.core import Scenario
 
-_FIELDS = {
-    "pose": 3,
-    "body_velocity": 3,
-    "wheel_speed_radps": 4,
-    "motor_speed_radps": 4,
-    "suspension_deflection_m": 4,
-    "wheel_normal_load_n": 4,
-    "imu_gyro_radps": 3,
-    "imu_accel_mps2": 3,
-}
+_SEED_LIMIT = 2**63
+"""Episode seeds are drawn from [0, this)."""
 
 
 class TrackingEnvironment(dm_env.Environment):
-    """Follow a reference path with the tracked point o_z, L ahead of the CoM."""
+    """Follow a scenario's reference path with the tracked point o_z, L ahead of the CoM."""
 
     def __init__(
         self,
+        scenario: Scenario | str = "s-flat",
         *,
-        trajectory: str = "s",
-        terrain: object | None = "flat",
-        duration_s: float | None = None,
-        lookahead_m: float = 0.3,
-        robot: RobotParams | None = None,
-        control_period_s: float = 0.01,
+        overrides: Sequence[str] = (),
+        action: str = "torque",
+        residual_limit_nm: float | None = None,
+        max_error_m: float = 1.0,
+        seed: int | None = None,
     ) -> None:
-        """Builds the simulation.
+        """Builds the task (arguments as ``TrackingTask``'s).
 
         Args:
-            trajectory: a name of ``ssmr_mj.task.trajectories.make_trajectory``.
-            terrain: a terrain name or ``TerrainParams``.
-            duration_s: episode length, s; None: the trajectory's default.
-            lookahead_m: L, m.
-            robot: the robot's parameters.
-            control_period_s: one environment step, s.
+            scenario: a ``Scenario``, a library name or a TOML file.
+            overrides: ``key.path=value`` changes, as ``ssmr run --set``.
+            action: ``"torque"`` or ``"residual"``.
+            residual_limit_nm: the torque of a residual action of 1, N m (None: motor limit).
+            max_error_m: the tracking error at which the path counts as lost, m.
+            seed: seeds the generator of the episode seeds (None: the scenario's seed).
+
+        Raises:
+            ConfigError: a bad scenario, override or option (one line).
         """
-        self._trajectory = make_trajectory(trajectory)
-        self._sim = Simulation(robot=robot, terrain=terrain, control_period_s=control_period_s)
-        self._lookahead = lookahead_m
-        duration = duration_s if duration_s is not None else self._trajectory.default_duration_s
-        self._steps = round(duration / control_period_s)
-        self._count = 0
+        self.task = TrackingTask(
+            scenario,
+            overrides=overrides,
+            action=action,
+            residual_limit_nm=residual_limit_nm,
+            max_error_m=max_error_m,
+        )
+        self._seeds = np.random.default_rng(self.task.scenario.seed if seed is None else seed)
         self._needs_reset = True
 
-    @property
-    def simulation(self) -> Simulation:
-        """Returns the MuJoCo plant (its ``model`` and ``data`` have named accessors)."""
-        return self._sim
-
     def reset(self) -> dm_env.TimeStep:
-        """Starts on the trajectory (docs/model.md (M19)) and returns the first time step."""
-        start = initial_state_on_trajectory(self._trajectory, self._lookahead)
-        obs = self._sim.reset(start)
-        self._count = 0
+        """Starts an episode (docs/model.md (M19): on the trajectory) and returns its first step."""
         self._needs_reset = False
-        return dm_env.restart(self._observation(obs))
+        return dm_env.restart(self.task.reset(int(self._seeds.integers(_SEED_LIMIT))))
 
     def step(self, action: np.ndarray) -> dm_env.TimeStep:
-        """Holds ``action`` (4,) motor torques, N m, for one control period."""
+        """Holds ``action`` (4,) in [-1, 1] for one control period."""
         if self._needs_reset:
             return self.reset()
-        try:
-            obs = self._sim.step(np.asarray(action, dtype=float))
-        except PhysicsError:
+        result = self.task.step(action)
+        if result.terminated:
             self._needs_reset = True
-            observation = {
-                k: np.zeros(v.shape, v.dtype) for k, v in self.observation_spec().items()
-            }
-            return dm_env.termination(reward=-1.0, observation=observation)
-        self._count += 1
-        observation = self._observation(obs)
-        reward = -float(np.linalg.norm(observation["tracking_error_m"]))
-        if self._count >= self._steps:
+            return dm_env.termination(result.reward, result.observation)
+        if result.truncated:
             self._needs_reset = True
-            return dm_env.truncation(reward, observation)
-        return dm_env.transition(reward, observation)
-
-    def _observation(self, obs: Observation) -> dict[str, np.ndarray]:
-        out = {name: np.asarray(getattr(obs, name), dtype=float) for name in _FIELDS}
-        x, y, phi = obs.pose
-        pos, vel, _ = self._trajectory.sample(obs.t_s)
-        tracked = np.array(
-            [x + self._lookahead * math.cos(phi), y + self._lookahead * math.sin(phi)]
-        )
-        out["tracking_error_m"] = tracked - pos
-        out["reference_velocity_mps"] = np.asarray(vel, dtype=float)
-        return out
+            return dm_env.truncation(result.reward, result.observation)
+        return dm_env.transition(result.reward, result.observation)
 
     def observation_spec(self) -> dict[str, specs.Array]:
-        """Returns the shapes of the observation dictionary."""
-        shapes = {**_FIELDS, "tracking_error_m": 2, "reference_velocity_mps": 2}
-        return {k: specs.Array((n,), np.float64, name=k) for k, n in shapes.items()}
+        """Returns the shapes of the observation dictionary (float64)."""
+        return {k: specs.Array((n,), np.float64, name=k) for k, n in OBSERVATION_SHAPES.items()}
 
     def action_spec(self) -> specs.BoundedArray:
-        """Returns four motor torques, N m, within the motor limit."""
-        limit = self._sim.robot.motor_torque_limit_nm
-        return specs.BoundedArray((4,), np.float64, -limit, limit, name="motor_torque_nm")
+        """Returns four actions in [-1, 1] (fl, fr, rl, rr; their torque: ``TrackingTask``)."""
+        return specs.BoundedArray((4,), np.float64, -1.0, 1.0, name="action")

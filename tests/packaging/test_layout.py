@@ -197,9 +197,9 @@ LAYERS = (
     "task",
     "faults",
     "controllers",
-    "envs",
     "scenario",
     "run",
+    "envs",  # the tracking task for agents is built like every run (scenario_run.build_run)
     "log",
     "replay",
     "batch",
