@@ -31,7 +31,9 @@ def test_inspect_prints_the_summary(capsys):
 def test_inspect_and_recover_a_truncated_log(tmp_path, capsys):
     whole = tmp_path / "whole.mcap"
     with RunLogger(whole, metadata={}, chunk_size=2000) as log:
-        for k in range(300):
+        # Enough data that half the file lies well before the summary (which repeats the
+        # schemas: 26 kB with Foxglove's published ones).
+        for k in range(3000):
             log.log_command(k * 10_000_000, [0.1 * k] * 4)
             log.log_tracking(k * 10_000_000, {"cross_track_m": 0.01 * k})
     data = whole.read_bytes()
