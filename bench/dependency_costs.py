@@ -29,6 +29,7 @@ MODULES = {
     "imageio-ffmpeg": "imageio_ffmpeg",
     "matplotlib": "matplotlib.pyplot",
     "ray": "ray",
+    "foxglove-sdk": "foxglove",
 }
 """Distribution -> the module the project imports (default: the name with - as _)."""
 

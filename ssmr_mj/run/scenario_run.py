@@ -20,10 +20,10 @@ import json
 import math
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -41,6 +41,9 @@ from ssmr_mj.run.runner import RunResult, StepCallback, run_closed_loop
 from ssmr_mj.scenario.core import Scenario
 from ssmr_mj.task.controller import Controller, Trajectory
 from ssmr_mj.task.metrics import METRIC_UNITS
+
+if TYPE_CHECKING:  # an annotation only: the run layer does not import the log's sink
+    from ssmr_mj.log.mcap.sink import MessageSink
 
 STATUS_COMPLETED = "completed"
 """The run reached its duration."""
@@ -391,6 +394,7 @@ def run_and_report(
     as_json: bool = False,
     out_dir: str | os.PathLike[str] | None = "logs",
     log_rate: int = 5,
+    sinks: Sequence[MessageSink] = (),
 ) -> int:
     """Runs one scenario for ``ssmr run`` and prints its outcome.
 
@@ -402,6 +406,7 @@ def run_and_report(
         as_json: print one JSON object.
         out_dir: folder of the run's ``.mcap`` log; None: no log.
         log_rate: plotting channels every this many control periods.
+        sinks: where every logged message goes too (``ssmr run --live``'s server).
 
     Returns:
         0 if the run completed, 1 if it diverged or failed (the reason goes to stderr).
@@ -412,7 +417,7 @@ def run_and_report(
     factory: LoggerFactory | None = None
     if out_dir is not None:
         path = default_log_path(scenario.controller.name, scenario.name, out_dir)
-        factory = scenario_logger(path, plot_every=log_rate)
+        factory = scenario_logger(path, plot_every=log_rate, sinks=sinks)
     try:
         outcome = run_scenario(scenario, logger_factory=factory)
     finally:
