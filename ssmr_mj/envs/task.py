@@ -55,7 +55,7 @@ from ssmr_mj.plants.observation import Observation
 from ssmr_mj.run.scenario_run import EVENT_RNG_STREAM, build_run
 from ssmr_mj.scenario.core import Scenario, apply_sets, load_scenario, scenario_from_dict
 from ssmr_mj.task.controller import ControlContext
-from ssmr_mj.task.metrics import derived_series, metrics_of_series
+from ssmr_mj.task.metrics import derived_series, event_metrics, metrics_of_series
 from ssmr_mj.task.record import RECORD_WIDTH, fill_row, split
 from ssmr_mj.task.trajectories import initial_state_on_trajectory
 
@@ -92,8 +92,9 @@ class StepResult:
         truncated: the scenario's duration was reached.
         info: ``t_s`` (s), ``tracking_error_m`` (2,) true o_z - o_d, ``motor_torque_cmd_nm``
             (4,) the command sent, ``events`` [(t_s, message)] that started or ended in this
-            step; at the episode's end ``metrics`` (``ssmr_mj.task.metrics``) and, if it
-            diverged, ``diverged`` (the reason).
+            step (the controller's detections among them, as ``controller: ...``); at the
+            episode's end ``metrics`` (``ssmr_mj.task.metrics``, with ``event_metrics``) and,
+            if it diverged, ``diverged`` (the reason).
     """
 
     observation: dict[str, np.ndarray]
@@ -210,6 +211,9 @@ class TrackingTask:
             command = np.asarray(self._controller.step(t, self._view), dtype=float) + command
         fill_row(self._rows[self._count], self._obs, command, self._trajectory.sample(t))
         seen = len(self._plant.records)
+        if self._controller is not None:  # what it detected joins the run's events, as in a run
+            for message in self._controller.notices():
+                self._plant.record(t, f"controller: {message}")
         info: dict[str, Any] = {"motor_torque_cmd_nm": command.copy()}
         try:
             obs = self._plant.step(command)
@@ -273,4 +277,6 @@ class TrackingTask:
         if count == 0:
             return {}
         series = self.episode_series()
-        return metrics_of_series(series, self._plant.robot, self._lookahead)
+        metrics = metrics_of_series(series, self._plant.robot, self._lookahead)
+        metrics.update(event_metrics(self._plant.records))
+        return metrics

@@ -108,6 +108,7 @@ def test_residual_zero_action_is_exactly_the_scenario_run():
             "events": [
                 {"kind": "push", "t_s": 0.1, "force_n": [0.0, 60.0], "duration_s": 0.2},
                 {"kind": "encoder_noise", "t_s": 0.05, "speed_std_radps": 0.3},
+                {"kind": "encoder_dropout", "t_s": 0.3, "wheel": "rl", "duration_s": 0.1},
             ],
         },
         source="test",
@@ -128,6 +129,7 @@ def test_residual_zero_action_is_exactly_the_scenario_run():
         np.testing.assert_array_equal(series[name], outcome.result.series[name], err_msg=name)
     assert result.info["metrics"] == pytest.approx(outcome.result.metrics, nan_ok=True, rel=0)
     assert events == outcome.events
+    assert any(m.startswith("controller: ") for _, m in events)  # its detection is an event too
 
 
 def test_losing_the_path_ends_the_episode_and_charges_the_rest():
