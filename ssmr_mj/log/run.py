@@ -50,8 +50,9 @@ from ssmr_mj.plants.observation import Observation
 from ssmr_mj.plants.reference import ReferencePlant
 from ssmr_mj.robot import names
 from ssmr_mj.robot.params import WHEELS, RobotParams
+from ssmr_mj.run.runner import Period
 from ssmr_mj.task.controller import Controller, Trajectory
-from ssmr_mj.task.record import PERIOD_RECORD, RECORD_WIDTH, fill_row
+from ssmr_mj.task.record import PERIOD_RECORD, RECORD_WIDTH
 from ssmr_mj.task.trajectories import TRAJECTORIES
 from ssmr_mj.terrain import ground_height, height_grid
 
@@ -490,6 +491,7 @@ def default_log_path(
 # the per-period recorder
 # --------------------------------------------------------------------------------------------
 _TWO_PI = 2.0 * math.pi
+_F8LE = np.dtype("<f8")
 
 
 class RunRecorder:
@@ -498,7 +500,8 @@ class RunRecorder:
     Args:
         log: the open log.
         plant: the plant being run (frames and ``/state`` come from it).
-        trajectory: the reference (sampled again at each period's time).
+        trajectory: the reference (its path is logged once; each period's sample is the
+            runner's).
         lookahead_m: L, m (for the tracking errors).
         duration_s: the run's length, s (for the reference path).
         plot_every: log the plotting channels every this many periods (1: all).
@@ -535,7 +538,6 @@ class RunRecorder:
             [(n, k) for n, k, _ in _schemas.COMMAND_FIELDS], exact=True
         )
         self._tracking = _enc.FlatEncoder([(n, 0) for n, _ in TRACKING_NAMES])
-        self._replay = np.empty(REPLAY_WIDTH, dtype="<f8")
         self._internals = _LazyFlat()
         self._log_static(duration_s)
 
@@ -557,22 +559,27 @@ class RunRecorder:
             self.log.log_terrain(0, xs, ys, heights)
         self.log.log_path(0, np.column_stack((path, z)))
 
-    def on_step(self, t: float, obs: Observation, command: np.ndarray, internals: dict) -> None:
-        """Logs one control period (``run_closed_loop``'s ``on_step``; see the module table)."""
+    def on_step(self, period: Period) -> None:
+        """Logs one control period (``run_closed_loop``'s ``on_step``; see the module table).
+
+        ``/replay`` is the runner's own record row (bit for bit) and the reference is the
+        runner's sample: nothing is sampled or filled twice. The controller's internals are
+        asked for only in the periods the plotting channels are logged.
+        """
         log = self.log
         k = self.steps
         self.steps = k + 1
-        t_ns = round(t * 1e9)
+        t_ns = round(period.t_s * 1e9)
         put = log.log_encoded
         if self._get_state is not None and k % self.state_every == 0:
             log.log_state(t_ns, self._get_state())
-        p, v, a = self.trajectory.sample(t)
-        put("/command", t_ns, *self._command.encode((command,)))
-        r = self._replay
-        fill_row(r, obs, command, (p, v, a))  # the runner's own row: bit for bit
-        put("/replay", t_ns, b'{"f64le_base64":"' + base64.b64encode(r.tobytes()) + b'"}')
+        put("/command", t_ns, *self._command.encode((period.command,)))
+        row = period.row if period.row.dtype == _F8LE else period.row.astype(_F8LE)
+        put("/replay", t_ns, b'{"f64le_base64":"' + base64.b64encode(row.data) + b'"}')
         if k % self.plot_every:
             return
+        obs = period.obs
+        p, v, a = period.reference
         put("/tf", t_ns, *self._frames.encode(t_ns, obs))
         log.log_observation(t_ns, obs)
         if self.kind == "mujoco":
@@ -585,6 +592,7 @@ class RunRecorder:
         log.log_pose(
             t_ns, (float(p[0]), float(p[1]), float(pos[2])), yaw_quat_wxyz(ref_yaw), reference=True
         )
+        internals = period.internals()
         encoded = self._internals.encode(internals)
         if encoded is None:
             log.log_controller(t_ns, internals)

@@ -15,8 +15,6 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 from ssmr_mj.faults import event_to_dict
 from ssmr_mj.log.mcap import LogLevel
 from ssmr_mj.log.run import (
@@ -26,8 +24,7 @@ from ssmr_mj.log.run import (
     open_run_log,
     run_settings,
 )
-from ssmr_mj.plants.observation import Observation
-from ssmr_mj.run.runner import RunResult
+from ssmr_mj.run.runner import Period, RunResult
 from ssmr_mj.scenario.core import Scenario
 
 if TYPE_CHECKING:  # scenario_run imports this module
@@ -117,10 +114,8 @@ class ScenarioLog:
                 pass
         self.log.__exit__(exc_type, exc, tb)
 
-    def on_step(
-        self, t: float, obs: Observation, command: np.ndarray, internals: dict[str, Any]
-    ) -> None:
-        """Logs one control period (see ``run_logging.RunRecorder.on_step``)."""
+    def on_step(self, period: Period) -> None:
+        """Logs one control period (see ``ssmr_mj.log.run.RunRecorder.on_step``)."""
         if self._recorder is None:
             # Built on the first period, after the runner's reset: the frames and the first
             # /state must see the reset state.
@@ -134,10 +129,10 @@ class ScenarioLog:
                 plot_every=self.plot_every,
                 state_every=self.state_every,
             )
-        self._recorder.on_step(t, obs, command, internals)
+        self._recorder.on_step(period)
         # What the controller itself detected (e.g. an encoder fault), on /events at t.
         for message in self.built.controller.notices():
-            self.on_event(t, f"controller: {message}")
+            self.on_event(period.t_s, f"controller: {message}")
 
     def on_event(self, t_s: float, message: str) -> None:
         """Logs an event start or end on ``/events`` at simulation time ``t_s``, s."""

@@ -43,6 +43,7 @@ from ssmr_mj.log.scenario import SCENARIO_ATTACHMENT
 from ssmr_mj.plants.observation import Observation
 from ssmr_mj.replay.data import RunData, load_run
 from ssmr_mj.replay.fastread import read_topics
+from ssmr_mj.run.runner import Period
 from ssmr_mj.run.scenario_run import STATUS_COMPLETED, STATUS_DIVERGED, run_scenario
 from ssmr_mj.scenario.core import parse_scenario
 from ssmr_mj.task.controller import ControlContext, Controller
@@ -326,12 +327,10 @@ class _Comparison:
         if exc is None or isinstance(exc, (LogEnded, PhysicsError)):
             self._check_state(self.periods, self.built.plant.time_s)
 
-    def on_step(
-        self, t: float, obs: Observation, command: np.ndarray, internals: dict[str, Any]
-    ) -> None:
+    def on_step(self, period: Period) -> None:
         """Compares the logged state (if any) and ``/replay`` plant values at period start."""
-        del internals
-        if command is not self.replayed.last:
+        t, obs = period.t_s, period.obs
+        if period.command is not self.replayed.last:
             # Not an assert statement: python -O must not turn this into a silent pass.
             raise AssertionError("--verify: the runner did not use the replayed commands")
         k = self.periods

@@ -1,12 +1,11 @@
 """Closed-loop runs: a plant, a controller and a trajectory, recorded and scored.
 
 ``run_closed_loop`` steps ``controller.step`` -> ``plant.step`` once per control period and
-keeps the time series in preallocated arrays (a few row copies per step). A logger attaches
-through ``on_step(t, obs, command, internals)``, called once per control period after the
-controller and before the plant advances:
-
-    t: float, s;  obs: Observation at t;  command: (4,) motor torques the controller returned,
-    N m (before the plant's limit);  internals: dict from ``controller.internals()``.
+keeps the time series in preallocated arrays (one record row per period). A logger attaches
+through ``on_step(period)``, called once per control period after the controller and before
+the plant advances, with a :class:`Period`: the period's index, time, observation, command,
+reference sample and record row, and ``internals()``, which asks the controller only when a
+logger wants them (the plotting channels take every 5th period).
 """
 
 from __future__ import annotations
@@ -27,8 +26,42 @@ from ssmr_mj.task.metrics import derived_series, metrics_of_series
 from ssmr_mj.task.record import RECORD_WIDTH, fill_row, split
 from ssmr_mj.task.trajectories import initial_state_on_trajectory
 
-StepCallback = Callable[[float, Observation, np.ndarray, dict[str, Any]], None]
-"""on_step(t, obs, command, internals) -> None."""
+
+class Period:
+    """One control period as ``on_step`` sees it; valid during the call (the runner reuses it).
+
+    Attributes:
+        index: the period's number, from 0.
+        t_s: its time, s (the observation's).
+        obs: the observation at ``t_s``.
+        command: (4,) motor torques the controller returned, N m (before the plant's limit).
+        reference: the trajectory's (position (2,) m, velocity (2,) m/s, acceleration (2,)
+            m/s^2) at ``t_s``, as the record holds them.
+        row: the period's record row (``ssmr_mj.task.record``), filled; do not write it.
+    """
+
+    __slots__ = ("index", "t_s", "obs", "command", "reference", "row", "_controller", "_inner")
+    index: int
+    t_s: float
+    obs: Observation
+    command: np.ndarray
+    reference: tuple[np.ndarray, np.ndarray, np.ndarray]
+    row: np.ndarray
+
+    def __init__(self, controller: Controller) -> None:
+        self._controller = controller
+        self._inner: dict[str, Any] | None = None
+
+    def internals(self) -> dict[str, Any]:
+        """Returns ``controller.internals()`` for this period (asked once, then kept)."""
+        inner = self._inner
+        if inner is None:
+            inner = self._inner = self._controller.internals()
+        return inner
+
+
+StepCallback = Callable[[Period], None]
+"""on_step(period) -> None."""
 
 
 @dataclass
@@ -74,7 +107,7 @@ def run_closed_loop(
         seed: seeds the controller's random generator.
         controller_robot: the parameters the controller is told (its nominal model); None:
             the plant's own.
-        on_step: optional logger callback, see the module docstring.
+        on_step: optional logger callback, ``on_step(period)`` (see :class:`Period`).
         record_internals: stack ``controller.internals()`` into ``series`` as
             ``internals.<name>``.
 
@@ -106,19 +139,23 @@ def run_closed_loop(
         )
     )
     rows = np.empty((n, RECORD_WIDTH))  # the per-period record (ssmr_mj.task.record), one row each
-    want_internals = record_internals or on_step is not None
     internals: list[dict[str, Any]] = []
+    period = Period(controller)
+    sample, step, control = trajectory.sample, plant.step, controller.step
     for k in range(n):
         t = obs.t_s
-        command = controller.step(t, obs)
-        fill_row(rows[k], obs, command, trajectory.sample(t))
-        if want_internals:
-            inner = controller.internals()
-            if record_internals:
-                internals.append(inner)
-            if on_step is not None:
-                on_step(t, obs, command, inner)
-        obs = plant.step(command)
+        command = control(t, obs)
+        row = rows[k]
+        reference = sample(t)
+        fill_row(row, obs, command, reference)
+        if record_internals:
+            internals.append(controller.internals())
+        if on_step is not None:
+            period.index, period.t_s, period.obs, period.command = k, t, obs, command
+            period.reference, period.row = reference, row
+            period._inner = internals[-1] if record_internals else None
+            on_step(period)
+        obs = step(command)
     series = split(rows)
     series.update(derived_series(series, plant.robot, lookahead_m))
     if internals:

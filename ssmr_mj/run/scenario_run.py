@@ -7,7 +7,8 @@ result (None if the run diverged or failed), the status, its reason and the even
 
 Logging plugs in through ``logger_factory(scenario, built) -> RunLog``, called once the run is
 built (``BuiltRun``: the plant, controller, trajectory...): a context manager with
-``on_step(t, obs, command, internals)``, ``on_event(t_s, message)`` and ``on_finish(result)``
+``on_step(period)`` (``ssmr_mj.run.runner.Period``), ``on_event(t_s, message)`` and
+``on_finish(result)``
 (``ssmr_mj.log.scenario.ScenarioLog`` writes the run's ``.mcap`` file). A batch run's
 record is the JSON file ``record_path(...)`` and its log ``log_path(...)``;
 ``is_run_complete`` (what ``--resume`` trusts) wants both, the log closed with a final status.
@@ -35,9 +36,8 @@ from ssmr_mj.log.run import default_log_path
 from ssmr_mj.log.scenario import scenario_logger
 from ssmr_mj.plants.base import InitialState
 from ssmr_mj.plants.factory import make_plant
-from ssmr_mj.plants.observation import Observation
 from ssmr_mj.robot.params import RobotParams
-from ssmr_mj.run.runner import RunResult, StepCallback, run_closed_loop
+from ssmr_mj.run.runner import Period, RunResult, StepCallback, run_closed_loop
 from ssmr_mj.scenario.core import Scenario
 from ssmr_mj.task.controller import Controller, Trajectory
 from ssmr_mj.task.metrics import METRIC_UNITS
@@ -71,10 +71,8 @@ class RunLog(Protocol):
         """Closes the log with the run's status."""
         ...
 
-    def on_step(
-        self, t: float, obs: Observation, command: np.ndarray, internals: dict[str, Any]
-    ) -> None:
-        """Called once per control period (see ``ssmr_mj.run.runner``)."""
+    def on_step(self, period: Period) -> None:
+        """Called once per control period (see ``ssmr_mj.run.runner.Period``)."""
         ...
 
     def on_event(self, t_s: float, message: str) -> None:
@@ -263,9 +261,9 @@ def _chain(*callbacks: StepCallback | None) -> StepCallback | None:
     if len(present) == 1:
         return present[0]
 
-    def both(t: float, obs: Observation, command: np.ndarray, internals: dict[str, Any]) -> None:
+    def both(period: Period) -> None:
         for callback in present:
-            callback(t, obs, command, internals)
+            callback(period)
 
     return both
 
