@@ -162,52 +162,47 @@ class RunLog(RunLogger):
 # encoders of the per-period messages
 # --------------------------------------------------------------------------------------------
 class TransformsEncoder:
-    """``foxglove.FrameTransforms`` for a fixed list of (parent, child) frames, one format.
+    """``foxglove.FrameTransforms`` for a fixed list of (parent, child) frames, one template.
 
     Args:
         frames: (parent, child) frame ids in message order.
     """
 
+    _STAMP = "\x00"  # where the timestamp goes: a JSON string literal never holds a raw NUL
+
     def __init__(self, frames: list[tuple[str, str]]) -> None:
         self.frames = list(frames)
+
+        def literal(text: str) -> str:
+            return _enc.json_string(text).replace("{", "{{").replace("}", "}}")
+
         one = (
-            '{"timestamp":{"sec":%d,"nsec":%d},"parent_frame_id":PARENT,'
-            '"child_frame_id":CHILD,"translation":{"x":%.9g,"y":%.9g,"z":%.9g},'
-            '"rotation":{"x":%.9g,"y":%.9g,"z":%.9g,"w":%.9g}}'
+            '{{"timestamp":' + self._STAMP + ',"parent_frame_id":PARENT,"child_frame_id":CHILD,'
+            '"translation":{{"x":{},"y":{},"z":{}}},"rotation":{{"x":{},"y":{},"z":{},"w":{}}}}}'
         )
-        parts = [
-            one.replace("PARENT", _enc.json_string(p).replace("%", "%%")).replace(
-                "CHILD", _enc.json_string(c).replace("%", "%%")
-            )
-            for p, c in self.frames
-        ]
-        self._format = '{"transforms":[' + ",".join(parts) + "]}"
-        self.buffer = np.zeros((len(self.frames), 9))
-        """(n, 9) rows: sec, nsec, x, y, z (m), qx, qy, qz, qw: fill, then :meth:`encode`."""
+        parts = [one.replace("PARENT", literal(p)).replace("CHILD", literal(c)) for p, c in frames]
+        self._template = _enc.NumberTemplate('{{"transforms":[' + ",".join(parts) + "]}}")
+        self.buffer = np.zeros((len(self.frames), 7))
+        """(n, 7) rows: x, y, z (m), qx, qy, qz, qw: fill, then :meth:`encode`."""
 
     def encode(self, t_ns: int) -> tuple[bytes, int]:
         """Encodes the rows of :attr:`buffer` at ``t_ns``; returns (JSON, non-finite count)."""
-        buf = self.buffer
-        buf[:, 0], buf[:, 1] = divmod(t_ns, 1_000_000_000)
-        values = buf.ravel().tolist()
-        if math.isfinite(sum(values)):
-            return (self._format % tuple(values)).encode(), 0
-        transforms = [
-            (p, c, row[2:5], (row[8], row[5], row[6], row[7]))
-            for (p, c), row in zip(self.frames, buf.tolist(), strict=True)
-        ]
-        return _enc.encode_frame_transforms(t_ns, transforms)
+        data, bad = self._template.fill(self.buffer.ravel())
+        stamp = b'{"sec":%d,"nsec":%d}' % divmod(t_ns, 1_000_000_000)
+        return data.replace(b"\x00", stamp), bad
 
 
 class _LazyFlat:
     """A FlatEncoder whose fields come from the first mapping it sees (controller internals).
 
-    Falls back to ``None`` (the caller uses ``jsonsafe``) whenever the names or sizes change.
+    Arrays of more than one dimension are written flat (row by row). Falls back to ``None``
+    (the caller uses ``jsonsafe``) whenever the names or sizes change.
     """
 
     def __init__(self) -> None:
         self._keys: tuple[str, ...] | None = None
         self._encoder: _enc.FlatEncoder | None = None
+        self._flatten: tuple[int, ...] = ()
 
     def encode(self, values: Mapping[str, Any]) -> tuple[bytes, int] | None:
         keys = tuple(values)
@@ -220,12 +215,16 @@ class _LazyFlat:
                     for (_, n), v in zip(fields, values.values(), strict=True)
                 )
                 self._encoder = None if empty else _enc.FlatEncoder(fields)
+                self._flatten = tuple(i for i, v in enumerate(values.values()) if np.ndim(v) > 1)
             except (TypeError, ValueError):
                 self._encoder = None
         if self._encoder is None:
             return None
+        items = list(values.values())
+        for i in self._flatten:
+            items[i] = np.ravel(items[i])
         try:
-            return self._encoder.encode(list(values.values()))
+            return self._encoder.encode(items)
         except (TypeError, ValueError):
             return None
 
@@ -280,7 +279,7 @@ class _MujocoFrames:
         self.axis = np.array([m.joint(j).axis for j in joints])
         body_quat = np.array([m.body(b).quat for b in bodies])
         self.body_quat = None if np.all(body_quat == [1.0, 0.0, 0.0, 0.0]) else body_quat
-        self.encoder.buffer[1:, 2:5] = [m.body(b).pos for b in bodies]
+        self.encoder.buffer[1:, 0:3] = [m.body(b).pos for b in bodies]
 
     def root_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Returns the chassis position (3,) m and quaternion (4,) w, x, y, z."""
@@ -291,19 +290,19 @@ class _MujocoFrames:
         """Returns the FrameTransforms message at the current state."""
         buf = self.encoder.buffer
         pos, quat = self.root_pose()
-        buf[0, 2:5] = pos
-        buf[0, 5:8] = quat[1:4]
-        buf[0, 8] = quat[0]
+        buf[0, 0:3] = pos
+        buf[0, 3:6] = quat[1:4]
+        buf[0, 6] = quat[0]
         half = 0.5 * self.qpos[self.adr]
         s = np.sin(half)
         if self.body_quat is None:
-            buf[1:, 5:8] = self.axis * s[:, None]
-            buf[1:, 8] = np.cos(half)
+            buf[1:, 3:6] = self.axis * s[:, None]
+            buf[1:, 6] = np.cos(half)
         else:
             joint = np.column_stack((np.cos(half), self.axis * s[:, None]))
             local = _quat_mul(self.body_quat, joint)
-            buf[1:, 5:8] = local[:, 1:4]
-            buf[1:, 8] = local[:, 0]
+            buf[1:, 3:6] = local[:, 1:4]
+            buf[1:, 6] = local[:, 0]
         return self.encoder.encode(t_ns)
 
 
@@ -316,7 +315,7 @@ class _PlanarFrames:
         self.z_m = robot.wheel_radius_m
         for i in range(4):
             x, y = robot.wheel_contact_xy(i)
-            self.encoder.buffer[1 + i, 2:5] = (x, y, 0.0)
+            self.encoder.buffer[1 + i, 0:3] = (x, y, 0.0)
         self._pos = np.zeros(3)
         self._quat = np.zeros(4)
 
@@ -330,12 +329,12 @@ class _PlanarFrames:
         """Returns the FrameTransforms message for ``obs``."""
         buf = self.encoder.buffer
         pos, quat = self.root_pose(obs)
-        buf[0, 2:5] = pos
-        buf[0, 5:8] = quat[1:4]
-        buf[0, 8] = quat[0]
+        buf[0, 0:3] = pos
+        buf[0, 3:6] = quat[1:4]
+        buf[0, 6] = quat[0]
         half = 0.5 * np.asarray(obs.wheel_angle_rad)
-        buf[1:, 6] = np.sin(half)  # about the body y axis
-        buf[1:, 8] = np.cos(half)
+        buf[1:, 4] = np.sin(half)  # about the body y axis
+        buf[1:, 6] = np.cos(half)
         return self.encoder.encode(t_ns)
 
 

@@ -1,6 +1,5 @@
 """RunLogger: round trip, non-finite values, status at close, the fast path's bytes."""
 
-import io
 import json
 import math
 
@@ -9,7 +8,6 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from mcap.reader import make_reader
-from mcap.writer import CompressionType, Writer
 
 from ssmr_mj.errors import ConfigError, PhysicsError
 from ssmr_mj.log.mcap import (
@@ -22,7 +20,6 @@ from ssmr_mj.log.mcap import (
     yaw_quat_wxyz,
 )
 from ssmr_mj.log.mcap.encoding import FlatEncoder
-from ssmr_mj.log.mcap.fastpath import MessageAppender
 from ssmr_mj.log.mcap.scene import terrain_update
 from ssmr_mj.log.mcap.writer import ENVIRONMENT_KEYS
 
@@ -139,37 +136,13 @@ def test_flat_encoder_matches_json(values):
         for got, want in zip(flat, values, strict=True):
             if not math.isfinite(want):
                 assert got is None
-            elif exact:
-                assert got == want
             else:
-                assert got == pytest.approx(want, rel=1e-8, abs=0)
+                assert got == want  # every channel is exact (shortest round-trip)
 
 
 def test_flat_encoder_names_a_wrong_length():
     with pytest.raises(ValueError, match="v: expected 4 values, got 3"):
         FlatEncoder([("a", 0), ("v", 4)]).encode((1.0, [1.0, 2.0, 3.0]))
-
-
-def test_fast_path_writes_the_same_bytes_as_mcap():
-    outputs = []
-    for fast in (True, False):
-        stream = io.BytesIO()
-        writer = Writer(stream, chunk_size=2000, compression=CompressionType.ZSTD)
-        writer.start()
-        schema = writer.register_schema("s", "jsonschema", b"{}")
-        channels = [writer.register_channel(f"/t{i}", "json", schema) for i in range(3)]
-        appender = MessageAppender(writer, 2000)
-        assert appender.fast
-        for k in range(500):
-            data = json.dumps({"k": k}).encode()
-            t = (k * 7919) % 1000  # out of order on purpose
-            if fast:
-                appender.add(channels[k % 3], t, data)
-            else:
-                writer.add_message(channels[k % 3], t, data, t)
-        writer.finish()
-        outputs.append(stream.getvalue())
-    assert outputs[0] == outputs[1]
 
 
 @pytest.mark.parametrize(

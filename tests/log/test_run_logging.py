@@ -94,7 +94,8 @@ def test_frames_are_world_chassis_arms_wheels(mujoco_log):
     base = tf["transforms"][0]["translation"]
     assert [base[k] for k in "xyz"] == [pose["pose"]["position"][k] for k in "xyz"]
     arm = next(t for t in tf["transforms"] if t["child_frame_id"] == "fl_arm")
-    assert arm["translation"] == {"x": 0.45, "y": 0.15, "z": -0.05}
+    # exact numbers: the compiled offsets as MuJoCo holds them (0.44999999999999996...)
+    assert arm["translation"] == pytest.approx({"x": 0.45, "y": 0.15, "z": -0.05}, abs=1e-15)
 
 
 def test_every_message_is_valid_json_against_foxglove_and_our_schemas(mujoco_log):

@@ -1,33 +1,35 @@
-"""Fast JSON encoders for the messages logged every control period.
+"""Fast, exact JSON encoders for the messages logged every control period.
 
-``json.dumps`` spends most of its time in ``float.__repr__`` (about 0.5 us a float on these
-machines). The per-step messages have a fixed layout, so each one is a single ``%``-format
-string filled in one call: plotting channels use 9 significant digits (``%.9g``, a relative
-resolution of 1e-9, far below any sensor or integration error), the channels needed for exact
-re-simulation use ``repr`` (shortest round-trip). A message with a non-finite number takes the
-slow path (:func:`ssmr_mj.log.mcap.jsonsafe.dumps`), which writes ``null`` and counts it.
+Numbers are written by orjson: the shortest text that reads back to the same float64, bit
+for bit (``repr``'s digits), at about 30 ns a number against about 500 ns for
+``float.__repr__`` or ``%.9g``. So every channel is exact, the plotting channels included.
+orjson writes a non-finite float as ``null`` without a word; the encoders here count the
+``null`` they wrote (the messages hold numbers only, and their keys are checked not to
+contain the word), so the log still records how many non-finite values it replaced
+(``RunLogger.nonfinite_counts``, docs/logging.md).
+
+Fixed-layout messages (``/tf``, ``/pose``) are a bytes template with one ``%b`` slot per
+number, filled from one orjson call over all the numbers (:func:`number_texts`).
 """
 
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Sequence
 from functools import lru_cache
 from typing import Any
 
 import numpy as np
+import orjson
 
 from ssmr_mj.log.mcap import jsonsafe
 
-PLOT_FORMAT = "%.9g"
-"""Number format of the plotting channels: 9 significant digits."""
-
-EXACT_FORMAT = "%r"
-"""Number format of the exact channels (``/command``, ``/state``): round-trips bit for bit."""
+ORJSON_OPTIONS = orjson.OPT_SERIALIZE_NUMPY
+"""numpy arrays and scalars are serialised natively (C-contiguous float64 arrays directly)."""
 
 _NS_PER_S = 1_000_000_000
 _FLOAT64 = np.dtype(np.float64)
+_NULL = b"null"
 
 
 def as_floats(value: Any) -> list[float]:
@@ -35,6 +37,19 @@ def as_floats(value: Any) -> list[float]:
     if type(value) is np.ndarray and value.dtype is _FLOAT64 and value.ndim == 1:
         return value.tolist()  # the common case, without the ~0.5 us of asarray and ravel
     return np.asarray(value, dtype=np.float64).ravel().tolist()
+
+
+def number_texts(values: Any) -> tuple[list[bytes], int]:
+    """Returns each number of ``values`` as its JSON text, and how many were non-finite.
+
+    Args:
+        values: a flat list of floats or a 1-D float64 array.
+
+    Returns:
+        (one ``bytes`` per number, shortest round-trip or ``null``; the count of ``null``).
+    """
+    text = orjson.dumps(values, option=ORJSON_OPTIONS)
+    return text[1:-1].split(b","), text.count(_NULL)
 
 
 @lru_cache(maxsize=256)
@@ -48,21 +63,22 @@ class FlatEncoder:
 
     Args:
         fields: ``(name, length)`` pairs in message order; length 0 means a scalar.
-        exact: write numbers with ``repr`` (bit-exact) instead of 9 significant digits.
+        exact: kept for callers: every number is exact (shortest round-trip) now.
     """
 
-    def __init__(self, fields: Sequence[tuple[str, int]], *, exact: bool = False) -> None:
+    def __init__(self, fields: Sequence[tuple[str, int]], *, exact: bool = True) -> None:
+        del exact
         self.fields = tuple((str(name), int(length)) for name, length in fields)
-        number = EXACT_FORMAT if exact else PLOT_FORMAT
-        parts = []
-        for name, length in self.fields:
-            key = json_string(name).replace("%", "%%")  # only the number slots hold a format
-            if length == 0:
-                parts.append(f"{key}:{number}")
-            else:
-                parts.append(f"{key}:[{','.join([number] * length)}]")
-        self._format = "{" + ",".join(parts) + "}"
+        self._names = tuple(name for name, _ in self.fields)
         self._count = sum(max(1, length) for _, length in self.fields)
+        # What a message of the right shape holds: commas between the fields and between the
+        # numbers of each array, one "[" per array. A key with a comma, a bracket or "null"
+        # would upset the counts: such fields always take the checked path.
+        self._commas = len(self.fields) - 1 + sum(max(0, n - 1) for _, n in self.fields)
+        self._brackets = sum(1 for _, n in self.fields if n > 0)
+        self._fast = not any(
+            c in json_string(name) for name, _ in self.fields for c in (",", "[", "null")
+        )
 
     def _raise_shape(self, values: Sequence[Any]) -> None:
         """Raises the ValueError naming the first field whose value has the wrong size."""
@@ -85,19 +101,27 @@ class FlatEncoder:
         Raises:
             ValueError: a value has the wrong length.
         """
+        if self._fast and len(values) == len(self._names):
+            try:
+                message = dict(zip(self._names, values, strict=True))
+                data = orjson.dumps(message, option=ORJSON_OPTIONS)
+            except orjson.JSONEncodeError:  # not C-contiguous, an odd type: the checked path
+                pass
+            else:
+                if data.count(b",") == self._commas and data.count(b"[") == self._brackets:
+                    return data, data.count(_NULL)
+        return self._encode_checked(values)
+
+    def _encode_checked(self, values: Sequence[Any]) -> tuple[bytes, int]:
+        """Flattens every value, checks the sizes and encodes (any array-like, any shape)."""
         flat: list[float] = []
         for value in values:
-            if type(value) is np.ndarray and value.dtype is _FLOAT64 and value.ndim == 1:
-                flat += value.tolist()  # the common case, inline: this runs 7 times a step
-            elif isinstance(value, int | float):
+            if isinstance(value, int | float):
                 flat.append(float(value))
             else:
                 flat += as_floats(value)
         if len(flat) != self._count or len(values) != len(self.fields):
             self._raise_shape(values)
-        # NaN and inf propagate through a sum; an overflow to inf only costs the slow path.
-        if math.isfinite(sum(flat)):
-            return (self._format % tuple(flat)).encode(), 0
         message: dict[str, Any] = {}
         start = 0
         for name, length in self.fields:
@@ -110,23 +134,45 @@ class FlatEncoder:
         return jsonsafe.dumps(message)
 
 
+class NumberTemplate:
+    """A JSON message of fixed layout: literal text with ``{}`` where each number goes.
+
+    Args:
+        text: the message with one ``{}`` per number (``%`` is literal; no other braces
+            need escaping: ``{{`` and ``}}`` are literal braces).
+    """
+
+    def __init__(self, text: str) -> None:
+        parts = text.replace("%", "%%").split("{}")
+        self.count = len(parts) - 1
+        template = "%b".join(p.replace("{{", "{").replace("}}", "}") for p in parts)
+        self._template = template.encode()
+
+    def fill(self, numbers: Any) -> tuple[bytes, int]:
+        """Returns the message with ``numbers`` (flat list or 1-D array) in its slots.
+
+        Returns:
+            (JSON bytes, how many of the numbers were non-finite, written as ``null``).
+        """
+        texts, bad = number_texts(numbers)
+        if len(texts) != self.count:
+            raise ValueError(f"expected {self.count} numbers, got {len(texts)}")
+        return self._template % tuple(texts), bad
+
+
 def _stamp(t_ns: int) -> tuple[int, int]:
     return divmod(int(t_ns), _NS_PER_S)
-
-
-_TIME = '"timestamp":{"sec":%d,"nsec":%d}'
-_V3 = '{"x":%.9g,"y":%.9g,"z":%.9g}'
-_Q = '{"x":%.9g,"y":%.9g,"z":%.9g,"w":%.9g}'
-_TRANSFORM = (
-    "{" + _TIME + ',"parent_frame_id":%s,"child_frame_id":%s,"translation":' + _V3 + ","
-    '"rotation":' + _Q + "}"
-)
-_POSE = "{" + _TIME + ',"frame_id":%s,"pose":{"position":' + _V3 + ',"orientation":' + _Q + "}}"
 
 
 def _xyzw(quat_wxyz: Any) -> list[float]:
     w, x, y, z = as_floats(quat_wxyz)
     return [x, y, z, w]
+
+
+def _vector(names: str, values: list[float], what: str) -> dict[str, float]:
+    if len(values) != len(names):
+        raise ValueError(f"{what}: expected {len(names)} values, got {len(values)}")
+    return dict(zip(names, values, strict=True))
 
 
 def encode_frame_transforms(
@@ -142,30 +188,35 @@ def encode_frame_transforms(
     Returns:
         (JSON bytes, number of non-finite values written as ``null``).
     """
-    sec, nsec = _stamp(t_ns)
-    pieces = []
-    numbers: list[float] = []
-    for parent, child, translation_m, quat_wxyz in transforms:
-        xyz = as_floats(translation_m)
-        q = _xyzw(quat_wxyz)
-        numbers += xyz
-        numbers += q
-        pieces.append(_TRANSFORM % (sec, nsec, json_string(parent), json_string(child), *xyz, *q))
-    if math.isfinite(sum(numbers)):
-        return ('{"transforms":[' + ",".join(pieces) + "]}").encode(), 0
+    stamp = timestamp(t_ns)
     message = {
         "transforms": [
             {
-                "timestamp": {"sec": sec, "nsec": nsec},
+                "timestamp": stamp,
                 "parent_frame_id": parent,
                 "child_frame_id": child,
-                "translation": dict(zip("xyz", as_floats(translation_m), strict=True)),
-                "rotation": dict(zip("xyzw", _xyzw(quat_wxyz), strict=True)),
+                "translation": _vector("xyz", as_floats(translation_m), "translation_m"),
+                "rotation": _vector("xyzw", _xyzw(quat_wxyz), "quat_wxyz"),
             }
             for parent, child, translation_m, quat_wxyz in transforms
         ]
     }
     return jsonsafe.dumps(message)
+
+
+@lru_cache(maxsize=64)
+def _pose_template(frame_id: str) -> NumberTemplate:
+    frame = json_string(frame_id).replace("{", "{{").replace("}", "}}")
+    return NumberTemplate(
+        '{{"timestamp":{{"sec":{},"nsec":{}}},"frame_id":' + frame + ',"pose":{{"position":'
+        '{{"x":{},"y":{},"z":{}}},"orientation":{{"x":{},"y":{},"z":{},"w":{}}}}}}}'
+    )
+
+
+def _numbers(value: Any) -> list[float]:
+    if type(value) is tuple or type(value) is list:
+        return [float(v) for v in value]
+    return as_floats(value)
 
 
 def encode_pose_in_frame(
@@ -182,22 +233,12 @@ def encode_pose_in_frame(
     Returns:
         (JSON bytes, number of non-finite values written as ``null``).
     """
-    sec, nsec = _stamp(t_ns)
-    xyz = as_floats(position_m)
-    q = _xyzw(quat_wxyz)
+    xyz = _numbers(position_m)
+    w, x, y, z = _numbers(quat_wxyz)
     if len(xyz) != 3:
         raise ValueError(f"position_m: expected 3 values, got {len(xyz)}")
-    if math.isfinite(sum(xyz) + sum(q)):
-        return (_POSE % (sec, nsec, json_string(frame_id), *xyz, *q)).encode(), 0
-    message = {
-        "timestamp": {"sec": sec, "nsec": nsec},
-        "frame_id": frame_id,
-        "pose": {
-            "position": dict(zip("xyz", xyz, strict=True)),
-            "orientation": dict(zip("xyzw", q, strict=True)),
-        },
-    }
-    return jsonsafe.dumps(message)
+    sec, nsec = _stamp(t_ns)
+    return _pose_template(frame_id).fill([sec, nsec, *xyz, x, y, z, w])
 
 
 def timestamp(t_ns: int) -> dict[str, int]:

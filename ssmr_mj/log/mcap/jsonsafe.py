@@ -1,8 +1,12 @@
 """JSON that is always valid: non-finite floats become ``null`` and are counted.
 
 Python's ``json`` writes ``NaN`` and ``Infinity``, which are not JSON; Foxglove and most parsers
-reject such a message. The fast path encodes with ``allow_nan=False`` and only on failure walks the
-object to replace the non-finite values, so clean data pays nothing for the check.
+reject such a message. orjson writes them as ``null`` without saying so. The fast path encodes
+with orjson (numbers as the shortest text that reads back bit for bit) and, only when the
+text holds ``null`` at all (a non-finite float, a ``None``, or the word in a string), walks the
+object to replace and count the non-finite values, so clean data pays nothing for the check.
+Anything orjson refuses (an integer beyond 64 bits, a lone surrogate, a non-string key) goes
+through Python's ``json`` with the same rules.
 """
 
 from __future__ import annotations
@@ -12,6 +16,9 @@ import math
 from typing import Any
 
 import numpy as np
+import orjson
+
+_OPTIONS = orjson.OPT_SERIALIZE_NUMPY
 
 
 def _numpy_default(value: Any) -> Any:
@@ -69,6 +76,23 @@ def dumps(value: Any) -> tuple[bytes, int]:
     Returns:
         (UTF-8 JSON bytes, number of non-finite values written as ``null``).
     """
+    try:
+        data = orjson.dumps(value, default=_numpy_default, option=_OPTIONS)
+    except orjson.JSONEncodeError:
+        return _dumps_json(value)
+    if b"null" not in data:
+        return data, 0
+    cleaned, count = clean_nonfinite(value)
+    if count == 0:
+        return data, 0  # the null was a None or inside a string
+    try:
+        return orjson.dumps(cleaned, default=_numpy_default, option=_OPTIONS), count
+    except orjson.JSONEncodeError:
+        return _dumps_json(value)
+
+
+def _dumps_json(value: Any) -> tuple[bytes, int]:
+    """``dumps`` through Python's json, for what orjson refuses."""
     try:
         return _STRICT.encode(value).encode(), 0
     except ValueError:  # "Out of range float values are not JSON compliant"

@@ -1,12 +1,14 @@
 """``RunLogger``: one simulation run written to an MCAP file that a crash cannot spoil.
 
 Every message's ``log_time`` is the simulation time in integer nanoseconds (``t_ns``); use
-:func:`to_ns` on MuJoCo's ``data.time``. Channels are registered once when the logger opens and
-each per-step message is one %-format (see :mod:`ssmr_mj.log.mcap.encoding`), so a control step
-of about eight messages costs a few tens of microseconds (``bench/logging_cost.py``).
+:func:`to_ns` on MuJoCo's ``data.time``. Channels are registered once when the logger opens,
+each per-step message is one orjson call (see :mod:`ssmr_mj.log.mcap.encoding`) and one
+``struct.pack`` into the open chunk (:mod:`ssmr_mj.log.mcap.filewriter`, the same file
+``mcap.Writer`` writes), so a control step of about eight messages costs a few tens of
+microseconds (``bench/logging_cost.py``).
 
 Crash safety: chunks are zstd-compressed and closed every ``chunk_size`` bytes and at least
-every ``flush_every_s`` seconds of wall time (``mcap.Writer.flush``), and handed to the OS; a
+every ``flush_every_s`` seconds of wall time (``McapWriter.flush``), and handed to the OS; a
 SIGKILLed run therefore leaves every complete chunk on disk, and :func:`~ssmr_mj.log.mcap.recover`
 turns it into a valid file. The schemas and channels travel in the first chunk, which is
 flushed as soon as the logger opens. No ``fsync``: that protects against power loss, not
@@ -35,12 +37,12 @@ from typing import Any, NamedTuple
 import mcap
 import mujoco
 import numpy as np
-from mcap.writer import CompressionType, Writer
 
 import ssmr_mj
 from ssmr_mj.errors import ConfigError, PhysicsError
-from ssmr_mj.log.mcap import encoding, fastpath, files, jsonsafe, scene, schemas
+from ssmr_mj.log.mcap import encoding, files, jsonsafe, scene, schemas
 from ssmr_mj.log.mcap.errors import LogFileError
+from ssmr_mj.log.mcap.filewriter import McapWriter
 from ssmr_mj.plants.observation import Observation
 
 RUN_METADATA = "run"
@@ -249,15 +251,10 @@ class RunLogger:
             )
         # Exclusive create and a lock held until close(): never two writers in one file.
         self._file = files.create_exclusive(self.path, replace=replace)
-        self._writer = Writer(
-            self._file,
-            chunk_size=chunk_size,
-            compression=CompressionType.ZSTD,
-            enable_crcs=True,  # chunk and summary CRCs
-            enable_data_crcs=True,  # and one over the whole data section (DataEnd)
-        )
+        # zstd chunks with their CRCs, summary CRC, and one over the whole data section.
+        self._writer = McapWriter(self._file, chunk_size=chunk_size, enable_data_crcs=True)
         self._writer.start(profile="", library=f"ssmr-mj/{ssmr_mj.__version__}")
-        self._append = fastpath.MessageAppender(self._writer, chunk_size).add
+        self._add_message = self._writer.add_message
         self._flush_every_s = float(flush_every_s)
         self._next_flush = time.monotonic() + self._flush_every_s
         self._closed = False
@@ -399,7 +396,7 @@ class RunLogger:
             raise LogFileError(f"{self.path}: the log is closed (message on {topic})")
         if nonfinite:
             self._note_nonfinite(topic, t_ns, nonfinite)
-        self._append(channel_id, t_ns, data)
+        self._add_message(channel_id, t_ns, data, t_ns)
         self.message_count += 1
         if t_ns > self._last_ns:
             self._last_ns = t_ns
@@ -585,9 +582,9 @@ class RunLogger:
     def log_state(self, t_ns: int, state: np.ndarray, spec: int | None = None) -> None:
         """Logs MuJoCo's integration state on ``/state``, bit-exact.
 
-        About 0.6 us per number plus compression (a 150-number state cost ~145 us in
-        ``bench/logging_cost.py``): log it at a low rate (1 Hz)
-        and at the end; with ``/command`` every step this re-simulates any stretch exactly.
+        Exact (orjson's shortest round-trip numbers, a few us for a 150-number state plus
+        compression): log it at a low rate (1 Hz) and at the end; with ``/command`` every
+        step this re-simulates any stretch exactly.
 
         Args:
             t_ns: simulation time, ns.
@@ -596,12 +593,7 @@ class RunLogger:
         """
         if spec is None:
             spec = int(mujoco.mjtState.mjSTATE_INTEGRATION)
-        values = encoding.as_floats(state)
-        if math.isfinite(sum(values)):
-            data = f'{{"spec":{int(spec)},"state":[{",".join(map(repr, values))}]}}'.encode()
-            bad = 0
-        else:
-            data, bad = jsonsafe.dumps({"spec": int(spec), "state": values})
+        data, bad = jsonsafe.dumps({"spec": int(spec), "state": encoding.as_floats(state)})
         self._put(self._state, "/state", t_ns, data, bad)
 
     def log_json(self, topic: str, t_ns: int, message: Mapping[str, Any]) -> None:
