@@ -39,6 +39,16 @@ _FATAL_WARNINGS = {
 }
 
 
+_OBS_LAYOUT = (
+    ("pose", 3), ("body_velocity", 3), ("wheel_angle_rad", 4), ("wheel_speed_radps", 4),
+    ("motor_angle_rad", 4), ("motor_speed_radps", 4), ("suspension_deflection_m", 4),
+    ("imu_gyro_radps", 3), ("imu_accel_mps2", 3), ("imu_quat", 4),
+    ("wheel_normal_load_n", 4), ("motor_torque_nm", 4),
+)  # fmt: skip
+"""The order of the one buffer behind an observation (``Simulation.observe``)."""
+_OBS_SIZE = sum(n for _, n in _OBS_LAYOUT)
+_OBS_SENSORS = 30  # wheel_angle_rad .. imu_quat: read from sensordata in that order
+
 _log = logging.getLogger("ssmr_mj.mujoco")
 
 
@@ -153,11 +163,28 @@ class Simulation:
         self._s_gyro = sadr(names.IMU_GYRO)
         self._s_accel = sadr(names.IMU_ACCEL)
         self._s_quat = sadr(names.IMU_QUAT)
+        # observe() takes every sensor reading it reports with one fancy index into one
+        # buffer, in this order (the Observation's arrays are views of it, see _OBS_LAYOUT).
+        self._s_observed = np.concatenate(
+            [
+                self._s_wheel_pos,
+                self._s_wheel_vel,
+                self._s_motor_pos,
+                self._s_motor_vel,
+                self._s_damper,
+                np.arange(self._s_gyro.start, self._s_gyro.stop),
+                np.arange(self._s_accel.start, self._s_accel.stop),
+                np.arange(self._s_quat.start, self._s_quat.stop),
+            ]
+        )
+        if len(self._s_observed) != _OBS_SENSORS:
+            raise AssertionError("observe: the sensor layout changed (see _OBS_LAYOUT)")
         r = self.robot
         self._deflection_gain = r.arm_length_m / r.damper_lever_m
         self._corners = [corner_geometry(r, i) for i in range(4)]
         self._torque_limit = r.motor_torque_limit_nm
         self._warning_counts = np.zeros(len(self.data.warning.number), dtype=int)
+        self._warning_total = 0
 
     @property
     def n_substeps(self) -> int:
@@ -232,7 +259,7 @@ class Simulation:
         d.qvel[self._wheel_v] = wheel_speed
         d.qvel[self._gear_v] = np.asarray(wheel_speed) * r.belt_ratio
         mujoco.mj_forward(m, d)
-        self._warning_counts[:] = d.warning.number
+        self._sync_warnings()
         self._mean_load = d.sensordata[self._load_slice].copy()
         self._last_yaw = yaw
         self._yaw_turns = 0.0
@@ -262,19 +289,29 @@ class Simulation:
         self._check()
         return self.observe()
 
+    def _sync_warnings(self) -> None:
+        self._warning_counts[:] = self.data.warning.number
+        self._warning_total = int(self._warning_counts.sum())
+
     def _check(self) -> None:
         d = self.data
+        # MuJoCo's warning counters only grow between resets: a new warning of any kind
+        # raises their sum, so one sum per period tells whether to look at which.
         counts = d.warning.number
-        if (counts != self._warning_counts).any():
+        if counts.sum() != self._warning_total:
             new = np.flatnonzero(counts != self._warning_counts)
-            self._warning_counts[:] = counts
+            self._sync_warnings()
             for index in new:
                 cause = _FATAL_WARNINGS.get(int(index))
                 if cause is not None:
                     raise PhysicsError(self.time_s, f"MuJoCo warning: {cause}")
-        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+        qpos, qvel = d.qpos, d.qvel
+        # NaN and inf propagate through a sum (an overflow to inf only costs the exact test).
+        if not math.isfinite(qpos.sum() + qvel.sum()) and not (
+            np.isfinite(qpos).all() and np.isfinite(qvel).all()
+        ):
             raise PhysicsError(self.time_s, "non-finite state")
-        if d.qpos[self._root_q + 2] < FELL_OFF_Z_M:
+        if qpos[self._root_q + 2] < FELL_OFF_Z_M:
             raise PhysicsError(self.time_s, "the robot fell off the edge of the arena")
 
     # --- observation ------------------------------------------------------------------------
@@ -292,31 +329,43 @@ class Simulation:
         return yaw + self._yaw_turns
 
     def observe(self) -> Observation:
-        """Returns the current observation (true state and sensor readings)."""
+        """Returns the current observation (true state and sensor readings).
+
+        One buffer holds every number of it (one allocation, one fancy-index take of the
+        sensors); the Observation's arrays are views of that buffer (``_OBS_LAYOUT``), which
+        belongs to this observation alone.
+        """
         d = self.data
-        sd = d.sensordata
         q, v = self._root_q, self._root_v
+        qpos, qvel = d.qpos, d.qvel
         yaw = self.yaw_rad()
         c, s = math.cos(yaw), math.sin(yaw)
-        vx_w, vy_w = d.qvel[v], d.qvel[v + 1]
+        vx_w, vy_w = qvel[v], qvel[v + 1]
         xmat = d.xmat[1]
-        w_local = d.qvel[v + 3 : v + 6]
+        w_local = qvel[v + 3 : v + 6]
         omega = xmat[6] * w_local[0] + xmat[7] * w_local[1] + xmat[8] * w_local[2]
-        static_length = self.robot.damper_length_m
+        buf = np.empty(_OBS_SIZE)
+        buf[0:6] = (qpos[q], qpos[q + 1], yaw, c * vx_w + s * vy_w, -s * vx_w + c * vy_w, omega)
+        np.take(d.sensordata, self._s_observed, out=buf[6 : 6 + _OBS_SENSORS])
+        damper = buf[22:26]
+        np.subtract(self.robot.damper_length_m, damper, out=damper)
+        np.multiply(damper, self._deflection_gain, out=damper)  # now the deflection
+        buf[36:40] = self._mean_load
+        buf[40:44] = d.ctrl
         return Observation(
             t_s=float(d.time),
-            pose=np.array([d.qpos[q], d.qpos[q + 1], yaw]),
-            body_velocity=np.array([c * vx_w + s * vy_w, -s * vx_w + c * vy_w, omega]),
-            wheel_angle_rad=sd[self._s_wheel_pos],
-            wheel_speed_radps=sd[self._s_wheel_vel],
-            motor_angle_rad=sd[self._s_motor_pos],
-            motor_speed_radps=sd[self._s_motor_vel],
-            suspension_deflection_m=(static_length - sd[self._s_damper]) * self._deflection_gain,
-            imu_gyro_radps=sd[self._s_gyro].copy(),
-            imu_accel_mps2=sd[self._s_accel].copy(),
-            imu_quat=sd[self._s_quat].copy(),
-            wheel_normal_load_n=self._mean_load.copy(),
-            motor_torque_nm=d.ctrl.copy(),
+            pose=buf[0:3],
+            body_velocity=buf[3:6],
+            wheel_angle_rad=buf[6:10],
+            wheel_speed_radps=buf[10:14],
+            motor_angle_rad=buf[14:18],
+            motor_speed_radps=buf[18:22],
+            suspension_deflection_m=damper,
+            imu_gyro_radps=buf[26:29],
+            imu_accel_mps2=buf[29:32],
+            imu_quat=buf[32:36],
+            wheel_normal_load_n=buf[36:40],
+            motor_torque_nm=buf[40:44],
         )
 
     # --- state for exact replay --------------------------------------------------------------
@@ -330,7 +379,7 @@ class Simulation:
         """Restores a state from ``get_state`` and recomputes derived quantities."""
         mujoco.mj_setState(self.model, self.data, np.asarray(state, dtype=float), STATE_SPEC)
         mujoco.mj_forward(self.model, self.data)
-        self._warning_counts[:] = self.data.warning.number
+        self._sync_warnings()
         self._mean_load = self.data.sensordata[self._load_slice].copy()
 
     # --- faults (ssmr_mj.plants.base.FaultTarget) ------------------------------------------------
