@@ -41,6 +41,7 @@ class Blocks:
         self.inner: dict[str, float] = defaultdict(float)
         self.calls: dict[str, int] = defaultdict(int)
         self._stack: list[str] = []
+        self.setup = 0.0
 
     def wrap(self, owner: Any, attr: str, name: str) -> None:
         """Replaces ``owner.attr`` (a callable) by a timed one, if it exists."""
@@ -106,7 +107,7 @@ def instrument(blocks: Blocks, built: Any) -> None:
     w(inner, "observe", "plant: observe")
     w(inner, "_check", "plant: _check")
     w(inner, "_observe", "plant: observe")  # the reference plant
-    w(inner, "_euler", "plant: reference Euler step")
+    w(inner, "_euler_period", "plant: reference Euler steps")
     w(plant, "sensor_view", "controller: sensor faults view")
     ctl = built.controller  # SensorFaultController
     w(ctl, "step", "controller: wrapper")
@@ -182,15 +183,19 @@ def main() -> None:
             first = log.on_step
 
             def on_step(*a: Any) -> None:
-                # The writer exists once the log is open: wrap it at the first period.
+                # The first period builds the recorder and logs the terrain and the path:
+                # timed on its own (a fixed cost per run); the blocks are wrapped after it.
                 if not wrapped:
+                    start = CLOCK()
+                    first(*a)
+                    blocks.setup = CLOCK() - start
                     log.on_step = first
                     instrument_log(blocks, log)
                     wrapped.append(log.on_step)
+                    return
                 wrapped[0](*a)
 
             wrapped: list[Any] = []
-
             log.on_step = on_step
             return log
 
@@ -202,7 +207,8 @@ def main() -> None:
     if outcome.status != "completed":
         sys.exit(f"the run {outcome.status}: {outcome.reason}")
     periods = outcome.result.info["steps"]
-    loop = blocks.total.pop("_loop")
+    loop = blocks.total.pop("_loop") - blocks.setup
+    periods -= 1 if blocks.setup else 0
     print(
         f"{args.controller}, {args.trajectory}, {args.plant}"
         + (f" {args.terrain}" if args.plant == "mujoco" else "")
@@ -221,6 +227,9 @@ def main() -> None:
     calls = sum(blocks.calls.values()) / periods
     print(f"{'(not wrapped: runner, record row, ...)':<40} {'':>12} "
           f"{1e6 * (loop - covered) / periods:8.1f}")  # fmt: skip
+    if blocks.setup:
+        print(f"log set-up in the first period (terrain, path; not in the table): "
+              f"{1e3 * blocks.setup:.0f} ms")  # fmt: skip
     print(f"timer: {overhead:.2f} us per wrapped call, {calls:.1f} calls per period "
           f"(~{overhead * calls:.0f} us of the total)")  # fmt: skip
     if sims and args.plant == "mujoco":

@@ -15,7 +15,7 @@ import numpy as np
 
 from ssmr_mj.errors import ConfigError, PhysicsError
 from ssmr_mj.plants.base import Capability, InitialState
-from ssmr_mj.plants.observation import Observation
+from ssmr_mj.plants.observation import FLAT_SIZE, Observation, from_flat
 from ssmr_mj.robot import names
 from ssmr_mj.robot.model import corner_geometry
 from ssmr_mj.robot.params import SIGMA, WHEELS, RobotParams
@@ -39,15 +39,7 @@ _FATAL_WARNINGS = {
 }
 
 
-_OBS_LAYOUT = (
-    ("pose", 3), ("body_velocity", 3), ("wheel_angle_rad", 4), ("wheel_speed_radps", 4),
-    ("motor_angle_rad", 4), ("motor_speed_radps", 4), ("suspension_deflection_m", 4),
-    ("imu_gyro_radps", 3), ("imu_accel_mps2", 3), ("imu_quat", 4),
-    ("wheel_normal_load_n", 4), ("motor_torque_nm", 4),
-)  # fmt: skip
-"""The order of the one buffer behind an observation (``Simulation.observe``)."""
-_OBS_SIZE = sum(n for _, n in _OBS_LAYOUT)
-_OBS_SENSORS = 30  # wheel_angle_rad .. imu_quat: read from sensordata in that order
+_OBS_SENSORS = 30  # wheel_angle_rad .. imu_quat of FLAT_LAYOUT: read from sensordata
 
 _log = logging.getLogger("ssmr_mj.mujoco")
 
@@ -163,8 +155,8 @@ class Simulation:
         self._s_gyro = sadr(names.IMU_GYRO)
         self._s_accel = sadr(names.IMU_ACCEL)
         self._s_quat = sadr(names.IMU_QUAT)
-        # observe() takes every sensor reading it reports with one fancy index into one
-        # buffer, in this order (the Observation's arrays are views of it, see _OBS_LAYOUT).
+        # observe() takes every sensor reading it reports with one fancy index into its
+        # buffer, in this order (observation.FLAT_LAYOUT, wheel_angle_rad to imu_quat).
         self._s_observed = np.concatenate(
             [
                 self._s_wheel_pos,
@@ -178,7 +170,7 @@ class Simulation:
             ]
         )
         if len(self._s_observed) != _OBS_SENSORS:
-            raise AssertionError("observe: the sensor layout changed (see _OBS_LAYOUT)")
+            raise AssertionError("observe: the sensor layout changed (see FLAT_LAYOUT)")
         r = self.robot
         self._deflection_gain = r.arm_length_m / r.damper_lever_m
         self._corners = [corner_geometry(r, i) for i in range(4)]
@@ -332,8 +324,7 @@ class Simulation:
         """Returns the current observation (true state and sensor readings).
 
         One buffer holds every number of it (one allocation, one fancy-index take of the
-        sensors); the Observation's arrays are views of that buffer (``_OBS_LAYOUT``), which
-        belongs to this observation alone.
+        sensors); the Observation's arrays are views of it (``observation.from_flat``).
         """
         d = self.data
         q, v = self._root_q, self._root_v
@@ -344,7 +335,7 @@ class Simulation:
         xmat = d.xmat[1]
         w_local = qvel[v + 3 : v + 6]
         omega = xmat[6] * w_local[0] + xmat[7] * w_local[1] + xmat[8] * w_local[2]
-        buf = np.empty(_OBS_SIZE)
+        buf = np.empty(FLAT_SIZE)
         buf[0:6] = (qpos[q], qpos[q + 1], yaw, c * vx_w + s * vy_w, -s * vx_w + c * vy_w, omega)
         np.take(d.sensordata, self._s_observed, out=buf[6 : 6 + _OBS_SENSORS])
         damper = buf[22:26]
@@ -352,21 +343,7 @@ class Simulation:
         np.multiply(damper, self._deflection_gain, out=damper)  # now the deflection
         buf[36:40] = self._mean_load
         buf[40:44] = d.ctrl
-        return Observation(
-            t_s=float(d.time),
-            pose=buf[0:3],
-            body_velocity=buf[3:6],
-            wheel_angle_rad=buf[6:10],
-            wheel_speed_radps=buf[10:14],
-            motor_angle_rad=buf[14:18],
-            motor_speed_radps=buf[18:22],
-            suspension_deflection_m=damper,
-            imu_gyro_radps=buf[26:29],
-            imu_accel_mps2=buf[29:32],
-            imu_quat=buf[32:36],
-            wheel_normal_load_n=buf[36:40],
-            motor_torque_nm=buf[40:44],
-        )
+        return from_flat(float(d.time), buf)
 
     # --- state for exact replay --------------------------------------------------------------
     def get_state(self) -> np.ndarray:

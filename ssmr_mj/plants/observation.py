@@ -51,3 +51,39 @@ class Observation:
             value = getattr(self, name)
             out[name] = value.tolist() if isinstance(value, np.ndarray) else float(value)
         return out
+
+
+FLAT_LAYOUT: tuple[tuple[str, int], ...] = (
+    ("pose", 3), ("body_velocity", 3), ("wheel_angle_rad", 4), ("wheel_speed_radps", 4),
+    ("motor_angle_rad", 4), ("motor_speed_radps", 4), ("suspension_deflection_m", 4),
+    ("imu_gyro_radps", 3), ("imu_accel_mps2", 3), ("imu_quat", 4),
+    ("wheel_normal_load_n", 4), ("motor_torque_nm", 4),
+)  # fmt: skip
+"""The arrays of an observation in the order of :func:`from_flat`'s buffer."""
+
+FLAT_SIZE = sum(n for _, n in FLAT_LAYOUT)
+"""Numbers in that buffer (44)."""
+
+
+def from_flat(t_s: float, buf: np.ndarray) -> Observation:
+    """Returns the observation whose arrays are views of ``buf``.
+
+    One allocation per observation instead of one per array. ``buf`` holds FLAT_SIZE float64
+    in ``FLAT_LAYOUT`` order and must belong to this observation alone (the plants make a new
+    one each period).
+    """
+    return Observation(
+        t_s,
+        buf[0:3],
+        buf[3:6],
+        buf[6:10],
+        buf[10:14],
+        buf[14:18],
+        buf[18:22],
+        buf[22:26],
+        buf[26:29],
+        buf[29:32],
+        buf[32:36],
+        buf[36:40],
+        buf[40:44],
+    )

@@ -38,7 +38,7 @@ import numpy as np
 
 from ssmr_mj.errors import ConfigError, PhysicsError
 from ssmr_mj.plants.base import Capability, InitialState, unsupported
-from ssmr_mj.plants.observation import Observation
+from ssmr_mj.plants.observation import Observation, from_flat
 from ssmr_mj.robot.params import CHI, GRAVITY_MPS2, SIGMA, RobotParams
 
 MAX_PHYSICS_TIMESTEP_S = 5.0e-4
@@ -185,9 +185,11 @@ class ReferencePlant:
         self._held_disturbance = self.applied_disturbance()
         wheel_torque = [self._k * x for x in tau]
         h = self.physics_timestep_s
-        advance = self._euler if self.integrator == "euler" else self._rk4
-        for _ in range(self._n_sub):
-            advance(h, wheel_torque)
+        if self.integrator == "euler":
+            self._euler_period(h, wheel_torque)
+        else:
+            for _ in range(self._n_sub):
+                self._rk4(h, wheel_torque)
         self._t += self.control_period_s
         self._check_finite()
         return self._observe()
@@ -308,21 +310,74 @@ class ReferencePlant:
         a_y = (sum_fy + dy) / self._m
         return a_x + w * vy, a_y - w * vx, (moment + dphi) / self._J, thdd, a_x, a_y
 
-    def _euler(self, h: float, wheel_torque: list[float]) -> None:
+    def _euler_period(self, h: float, wheel_torque: list[float]) -> None:
+        """One control period of semi-implicit Euler steps: ``_rates`` and the update, fused.
+
+        Each step is ``_rates`` followed by the semi-implicit update, with the same
+        floating-point operations in the same order (the same numbers, bit for bit), the
+        constants of the period hoisted and the state in local variables instead of list
+        slots: about 3x faster than a call of ``_rates`` per step.
+        """
         st = self._state
-        self._update_loads()
-        vxd, vyd, wd, thdd, a_x, a_y = self._rates(st[3], st[4], st[5], st[10:14], wheel_torque)
+        x, y, phi, vx, vy, w = st[0:6]
+        th = st[6:10]
+        thd = st[10:14]
+        r, hb, ks, w0 = (
+            self._r,
+            self._half_b,
+            self.slip_speed_constant_spm,
+            self.shaft_speed_scale_radps,
+        )
+        m, inertia, j_eq, c_eq = self._m, self._J, self._J_eq, self._c_eq
+        a_f = self._A_f * TWO_OVER_PI  # (A_f (2/pi)) atan(...): _rates' left-to-right product
+        xi, bias, mu = self._xi, self.wheel_bias_nm, self.tyre_friction
+        dx, dy, dphi = self._held_disturbance
+        side = [sig * hb for sig in SIGMA]
+        load_transfer = self.load_transfer
+        a_x, a_y = self._acc
+        fx_last = [0.0] * 4
+        fy_last = [0.0] * 4
+        thdd = [0.0] * 4
+        sqrt, atan, cos, sin = math.sqrt, math.atan, math.cos, math.sin
+        for _ in range(self._n_sub):
+            if load_transfer:
+                self._acc = (a_x, a_y)
+                self._update_loads()
+            loads = self._loads
+            sum_fx = sum_fy = moment = 0.0
+            for i in range(4):
+                sx = r * thd[i] - vx - side[i] * w
+                sy = -(vy + xi[i] * w)
+                a = sqrt(sx * sx + sy * sy)
+                g = mu[i] * loads[i] * TWO_OVER_PI * (atan(ks * a) / a if a > 1e-12 else ks)
+                fx, fy = g * sx, g * sy
+                fx_last[i], fy_last[i] = fx, fy
+                sum_fx += fx
+                sum_fy += fy
+                moment += side[i] * fx + xi[i] * fy
+                drag = c_eq * thd[i] + a_f * atan(thd[i] / w0)
+                thdd[i] = (wheel_torque[i] - r * fx - drag - bias[i]) / j_eq
+            a_x = (sum_fx + dx) / m
+            a_y = (sum_fy + dy) / m
+            vx, vy, w = (
+                vx + h * (a_x + w * vy),
+                vy + h * (a_y - w * vx),
+                w + h * ((moment + dphi) / inertia),
+            )
+            c, s = cos(phi), sin(phi)
+            x += h * (vx * c - vy * s)
+            y += h * (vx * s + vy * c)
+            phi = phi + h * w
+            for i in range(4):
+                thd[i] += h * thdd[i]
+                th[i] += h * thd[i]
+        st[0:6] = (x, y, phi, vx, vy, w)
+        st[6:10] = th
+        st[10:14] = thd
         self._acc = (a_x, a_y)
-        vx, vy, w = st[3] + h * vxd, st[4] + h * vyd, st[5] + h * wd
-        phi = st[2]
-        c, s = math.cos(phi), math.sin(phi)
-        st[0] += h * (vx * c - vy * s)
-        st[1] += h * (vx * s + vy * c)
-        st[2] = phi + h * w
-        st[3], st[4], st[5] = vx, vy, w
-        for i in range(4):
-            st[10 + i] += h * thdd[i]
-            st[6 + i] += h * st[10 + i]
+        tf = self.tyre_force_n
+        tf[:, 0] = fx_last
+        tf[:, 1] = fy_last
 
     def _deriv(self, st: list[float], wheel_torque: list[float]) -> list[float]:
         vxd, vyd, wd, thdd, a_x, a_y = self._rates(st[3], st[4], st[5], st[10:14], wheel_torque)
@@ -357,23 +412,13 @@ class ReferencePlant:
 
     def _observe(self) -> Observation:
         st = self._state
-        phi, w = st[2], st[5]
-        wheel_angle = np.array(st[6:10])
-        wheel_speed = np.array(st[10:14])
+        k = self._k
         a_x, a_y = self._acc
-        half = 0.5 * phi
-        return Observation(
-            t_s=self._t,
-            pose=np.array(st[0:3]),
-            body_velocity=np.array(st[3:6]),
-            wheel_angle_rad=wheel_angle,
-            wheel_speed_radps=wheel_speed,
-            motor_angle_rad=self._k * wheel_angle,
-            motor_speed_radps=self._k * wheel_speed,
-            suspension_deflection_m=np.zeros(4),
-            imu_gyro_radps=np.array((0.0, 0.0, w)),
-            imu_accel_mps2=np.array((a_x, a_y, GRAVITY_MPS2)),
-            imu_quat=np.array((math.cos(half), 0.0, 0.0, math.sin(half))),
-            wheel_normal_load_n=np.array(self._loads),
-            motor_torque_nm=np.array(self._tau),
-        )
+        half = 0.5 * st[2]
+        flat = st[0:14]  # pose, body velocity, wheel angles and speeds: FLAT_LAYOUT's order
+        flat += [k * v for v in st[6:14]]  # the motor encoders
+        flat += (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, st[5], a_x, a_y, GRAVITY_MPS2)
+        flat += (math.cos(half), 0.0, 0.0, math.sin(half))
+        flat += self._loads
+        flat += self._tau
+        return from_flat(self._t, np.array(flat))
