@@ -58,8 +58,9 @@ format: $(STAMP)
 	$(VENV)/bin/ruff format .
 	$(VENV)/bin/ruff check --fix .
 
+# Every ratio of docs/performance.md beside its target (bench/all.py lists the scripts).
 bench: $(STAMP)
-	$(PY) bench/physics.py
+	$(PY) bench/all.py
 
 mjcf: $(STAMP)
 	$(VENV)/bin/ssmr mjcf --out mjcf

@@ -1,0 +1,105 @@
+"""Shared parts of the ratio benchmarks: timing commands in one interleaved run, the output line.
+
+Every ratio script prints one line per target::
+
+    ratio <name> <value> target <op><value> <met|NOT met>
+
+and, with ``--base ROOT`` (another checkout, e.g. main before a change), measures every
+command for that checkout too, alternating the two in each round, and prints ``before`` lines
+of the same form, so "before" and "after" share the machine's load (``bench/checkout.py``
+runs the other checkout with this venv). Times are wall seconds; the best of the rounds is
+used (on a shared machine the neighbours only ever add time), the median is printed beside.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+BENCH = Path(__file__).resolve().parent
+PYTHON = sys.executable
+
+
+def target_met(value: float, target: str) -> bool:
+    """Returns whether ``value`` meets ``target`` (``<=1.25``, ``>=200``...)."""
+    op, number = target[:2], float(target[2:])
+    return value <= number if op == "<=" else value >= number
+
+
+def ratio_line(name: str, value: float, target: str, label: str = "ratio") -> str:
+    """Returns the line ``ratio <name> <value> target <op><value> <met|NOT met>``."""
+    verdict = "met" if target_met(value, target) else "NOT met"
+    return f"{label} {name} {value:.3f} target {target} {verdict}"
+
+
+def add_base_argument(parser: argparse.ArgumentParser) -> None:
+    """Adds ``--base ROOT`` and ``--rounds N``."""
+    parser.add_argument(
+        "--base",
+        default=None,
+        metavar="ROOT",
+        help="another checkout to measure in the same run (prints 'before' lines)",
+    )
+    parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds (best of)")
+
+
+def command(root: str | None, *args: str) -> list[str]:
+    """Returns the argv that runs ``args`` (``-m MODULE ...`` or ``SCRIPT ...``) in ``root``.
+
+    ``root`` None: this checkout, as the venv runs it (no extra bootstrap).
+    """
+    if root is None:
+        return [PYTHON, *args]
+    return [PYTHON, str(BENCH / "checkout.py"), root, *args]
+
+
+def wall(argv: Sequence[str], cwd: str | Path | None = None) -> float:
+    """Runs ``argv`` to the end and returns its wall time, s (stdout dropped, stderr kept)."""
+    start = time.perf_counter()
+    done = subprocess.run(argv, cwd=cwd, capture_output=True)
+    spent = time.perf_counter() - start
+    if done.returncode != 0:
+        raise SystemExit(f"{' '.join(argv)} failed ({done.returncode}):\n{done.stderr.decode()}")
+    return spent
+
+
+def printed(argv: Sequence[str]) -> float:
+    """Runs ``argv`` and returns the number its last stdout line holds (an inner timing)."""
+    done = subprocess.run(argv, capture_output=True)
+    if done.returncode != 0:
+        raise SystemExit(f"{' '.join(argv)} failed ({done.returncode}):\n{done.stderr.decode()}")
+    return float(done.stdout.decode().split()[-1])
+
+
+def interleave(
+    measures: dict[str, Callable[[str | None], float]], roots: Sequence[str | None], rounds: int
+) -> dict[tuple[str | None, str], list[float]]:
+    """Runs every measure for every root, ``rounds`` times, alternating; returns the samples.
+
+    Args:
+        measures: name -> f(root) returning seconds (root None: this checkout).
+        roots: the checkouts (None: this one).
+        rounds: how many times each is taken.
+    """
+    samples: dict[tuple[str | None, str], list[float]] = {}
+    for k in range(rounds):
+        order = list(roots) if k % 2 == 0 else list(reversed(roots))
+        for root in order:
+            for name, measure in measures.items():
+                samples.setdefault((root, name), []).append(measure(root))
+    return samples
+
+
+def best(values: list[float]) -> float:
+    """Returns the best (least) of the samples."""
+    return min(values)
+
+
+def spread(values: list[float]) -> str:
+    """Returns 'best / median' of the samples, s, for the detail lines."""
+    return f"best {min(values):.3f} s, median {statistics.median(values):.3f} s"
