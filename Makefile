@@ -13,12 +13,15 @@ LOCK_VENV := .venv-lock
 .PHONY: demo drive test lint format bench mjcf docs lock clean
 
 # The lock pins pip and setuptools too; the project itself installs without resolving anything
-# (--no-deps) and builds with the locked setuptools (--no-build-isolation).
+# (--no-deps) and builds with the locked setuptools (--no-build-isolation). Its bytecode is
+# compiled here: with PYTHONDONTWRITEBYTECODE set (as on these machines) every process would
+# otherwise compile ~160 modules again, 0.2-0.35 s of each `ssmr` start (docs/performance.md).
 $(STAMP): pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --require-virtualenv -r $(LOCK)
 	$(PY) -m pip install --quiet --require-virtualenv --no-deps --no-build-isolation -e .
 	$(PY) -m pip check
+	$(PY) -m compileall -q ssmr_mj controllers mjcf scenarios
 	touch $(STAMP)
 
 # Refresh on purpose (and say why in the commit): resolves pyproject.toml's ranges in a

@@ -29,6 +29,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from ssmr_mj.controllers.tyre import inverse_slip
 from ssmr_mj.errors import ConfigError
 from ssmr_mj.robot.params import CHI, GRAVITY_MPS2, SIGMA, RobotParams
@@ -165,8 +167,12 @@ class ControlAllocation:
         """
         static = self._static_load
         if self.settings.use_measured_loads and measured_n is not None:
-            vals = [float(v) for v in measured_n]  # type: ignore[union-attr]
-            if len(vals) == 4 and all(math.isfinite(v) and v >= 0 for v in vals):
+            if type(measured_n) is np.ndarray and measured_n.ndim == 1:
+                vals = measured_n.tolist()  # the observation's array: floats without a loop
+            else:
+                vals = [float(v) for v in measured_n]  # type: ignore[union-attr]
+            # finite and >= 0 (NaN fails both comparisons)
+            if len(vals) == 4 and all(0.0 <= v < math.inf for v in vals):
                 est = self._load_estimate
                 if est is None:
                     est = self._load_estimate = [static] * 4

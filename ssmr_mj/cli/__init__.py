@@ -93,6 +93,12 @@ def main(argv: list[str] | None = None) -> int:
     """Runs ``ssmr``; returns the process exit code."""
     if argv is None:
         argv = sys.argv[1:]
+        if chosen_command(argv) == "run":
+            # The `ssmr run` process renders nothing: without a GL backend `import mujoco`
+            # skips loading GLFW and its cffi parser (0.2-0.35 s of start-up,
+            # docs/performance.md). Only for the process itself (argv None): a caller's
+            # process may render later.
+            os.environ.setdefault("MUJOCO_GL", "disable")
     args = build_parser(argv).parse_args(argv)
     try:
         if args.import_controller:
