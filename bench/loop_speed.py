@@ -6,7 +6,7 @@ Ratios, each measured in one interleaved run on this machine:
   --terrain iso-c`` process (default logging, start-up included, 126 s simulated) divided by
   bare stepping of the same compiled model for the same simulated time
   (``mj_step(model, data, nstep=10)`` per control period, constant torques, in a process of
-  its own, timed around the loop). Target <= 1.25.
+  its own, timed around the loop). Target <= 1.25. CPU seconds (``bench/ratios.py``).
 - ``log_vs_nolog``: that process divided by the same with ``--no-log``. Target <= 1.10.
 - ``nolog_vs_bare`` (no target): the loop without logging, against bare stepping.
 
@@ -47,10 +47,10 @@ def bare_seconds(duration_s: float | None) -> float:
     data.ctrl[:] = np.full(4, 0.004)  # a slow roll: stays on the ground the whole time
     periods = round(seconds / sim.control_period_s)
     step, n_sub = mujoco.mj_step, sim.n_substeps
-    start = time.perf_counter()
+    start = time.process_time()
     for _ in range(periods):
         step(model, data, nstep=n_sub)
-    return time.perf_counter() - start
+    return time.process_time() - start
 
 
 def main() -> None:
@@ -69,7 +69,7 @@ def main() -> None:
 
         def ssmr(root: str | None, *extra: str) -> float:
             cli = ratios.command(root, "-m", "ssmr_mj.cli", "run", *RUN, *duration, *extra)
-            return ratios.wall(cli, cwd=out)
+            return ratios.cpu(cli, cwd=out)
 
         measures = {
             "bare": lambda root: ratios.printed(

@@ -7,17 +7,19 @@ Every ratio script prints one line per target::
 and, with ``--base ROOT`` (another checkout, e.g. main before a change), measures every
 command for that checkout too, alternating the two in each round, and prints ``before`` lines
 of the same form, so "before" and "after" share the machine's load (``bench/checkout.py``
-runs the other checkout with this venv). Times are wall seconds; the best of the rounds is
-used (on a shared machine the neighbours only ever add time), the median is printed beside.
+runs the other checkout with this venv). Times are CPU seconds (user + system) of the
+process that does the work: on a shared machine wall time also counts the neighbours, which
+at a load of 5-10 on 2 cores made the same bare stepping take 8 s in one round and 15 s in
+the next. The best of the rounds is used, the median is printed beside.
 """
 
 from __future__ import annotations
 
 import argparse
+import resource
 import statistics
 import subprocess
 import sys
-import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -58,11 +60,16 @@ def command(root: str | None, *args: str) -> list[str]:
     return [PYTHON, str(BENCH / "checkout.py"), root, *args]
 
 
-def wall(argv: Sequence[str], cwd: str | Path | None = None) -> float:
-    """Runs ``argv`` to the end and returns its wall time, s (stdout dropped, stderr kept)."""
-    start = time.perf_counter()
+def _children_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def cpu(argv: Sequence[str], cwd: str | Path | None = None) -> float:
+    """Runs ``argv`` to the end and returns its CPU time (user + system), s."""
+    start = _children_cpu()
     done = subprocess.run(argv, cwd=cwd, capture_output=True)
-    spent = time.perf_counter() - start
+    spent = _children_cpu() - start
     if done.returncode != 0:
         raise SystemExit(f"{' '.join(argv)} failed ({done.returncode}):\n{done.stderr.decode()}")
     return spent

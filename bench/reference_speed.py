@@ -1,8 +1,8 @@
 """The reference plant's closed loop with coordinated_arc, in real-time factors (issue 12).
 
-- ``reference_realtime``: simulated seconds per wall second of the 20 s S path on the
+- ``reference_realtime``: simulated seconds per CPU second of the 20 s S path on the
   reference plant with coordinated_arc, through the one run path (``run_scenario``, no log),
-  set-up excluded. Target >= 200.
+  set-up excluded, in CPU seconds (``bench/ratios.py``). Target >= 200.
 - ``reference_controller_floor`` (no target): the real-time factor the controller alone
   would allow, ``controller.step`` timed on the same run's observations: no plant can make
   the loop faster than this.
@@ -25,7 +25,7 @@ SCENARIO = {"plant": "reference", "trajectory": {"kind": "s"}, "duration_s": 20.
 
 
 def loop_seconds() -> float:
-    """Returns the wall seconds of the run (``run_closed_loop`` only, the build excluded)."""
+    """Returns the CPU seconds of the run (``run_closed_loop`` only, the build excluded)."""
     from ssmr_mj.run import scenario_run
     from ssmr_mj.scenario.core import scenario_from_dict
 
@@ -34,9 +34,9 @@ def loop_seconds() -> float:
     spent = []
 
     def timed(*args: object, **kwargs: object) -> object:
-        start = time.perf_counter()
+        start = time.process_time()
         result = original(*args, **kwargs)
-        spent.append(time.perf_counter() - start)
+        spent.append(time.process_time() - start)
         return result
 
     scenario_run.run_closed_loop = timed  # type: ignore[assignment]
@@ -47,7 +47,7 @@ def loop_seconds() -> float:
 
 
 def controller_seconds() -> float:
-    """Returns the wall seconds coordinated_arc's ``step`` takes over the run's observations."""
+    """Returns the CPU seconds coordinated_arc's ``step`` takes over the run's observations."""
     import numpy as np
 
     from ssmr_mj.plants.reference import ReferencePlant
@@ -65,10 +65,10 @@ def controller_seconds() -> float:
         seen.append(obs)
         obs = plant.step(controller.step(obs.t_s, obs))
     controller.reset(context)
-    start = time.perf_counter()
+    start = time.process_time()
     for o in seen:
         controller.step(o.t_s, o)
-    return time.perf_counter() - start
+    return time.process_time() - start
 
 
 def main() -> None:

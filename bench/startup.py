@@ -1,6 +1,6 @@
 """Start-up: ``ssmr --help`` and ``ssmr controllers`` against ``python -c "import numpy"``.
 
-- ``startup_help``: wall time of ``ssmr --help`` divided by that of
+- ``startup_help``: CPU time of ``ssmr --help`` divided by that of
   ``python -c "import numpy"``. Target <= 2.
 - ``startup_controllers``: the same for ``ssmr controllers``. Target <= 2.
 
@@ -26,9 +26,9 @@ def main() -> None:
     args = parser.parse_args()
     numpy = [ratios.PYTHON, "-c", "import numpy"]
     measures = {
-        "numpy": lambda root: ratios.wall(numpy),
-        "help": lambda root: ratios.wall(ratios.command(root, "-m", "ssmr_mj.cli", "--help")),
-        "controllers": lambda root: ratios.wall(
+        "numpy": lambda root: ratios.cpu(numpy),
+        "help": lambda root: ratios.cpu(ratios.command(root, "-m", "ssmr_mj.cli", "--help")),
+        "controllers": lambda root: ratios.cpu(
             ratios.command(root, "-m", "ssmr_mj.cli", "controllers")
         ),
     }
