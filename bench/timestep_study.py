@@ -4,7 +4,7 @@ For each physics step (0.5, 1 and 2 ms; the control period stays 10 ms):
 
 1. the closed loop: coordinated_arc on MuJoCo, the figure-eight on ISO class C ground and the
    S path on flat ground (the paper batch's MuJoCo case), through the one run path: tracking
-   metrics, and the wall time of the loop;
+   metrics, and the CPU time of the loop;
 2. the contact study's rough-ground case (``bench/contact_study.py``: sphere tyre on ISO C,
    5 cm cells): rolling ripple, penetration, and the skid turn's airborne share and load std.
 
@@ -38,7 +38,7 @@ CASES = {
 
 
 def closed_loop(case: dict, timestep_s: float, duration_s: float | None) -> dict[str, float]:
-    """Runs coordinated_arc on MuJoCo; returns the metrics and ``wall_s`` of the loop."""
+    """Runs coordinated_arc on MuJoCo; returns the metrics and ``wall_s`` (CPU s) of the loop."""
     data = {
         **case,
         "plant": "mujoco",
@@ -51,9 +51,9 @@ def closed_loop(case: dict, timestep_s: float, duration_s: float | None) -> dict
     spent: list[float] = []
 
     def timed(*args: object, **kwargs: object) -> object:
-        start = time.perf_counter()
+        start = time.process_time()
         result = original(*args, **kwargs)
-        spent.append(time.perf_counter() - start)
+        spent.append(time.process_time() - start)
         return result
 
     scenario_run.run_closed_loop = timed  # type: ignore[assignment]
@@ -82,7 +82,7 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=40.0, help="figure-eight s")
     args = parser.parse_args()
     print("## closed loop, coordinated_arc on MuJoCo (error: against 0.5 ms)")
-    print("| case | step ms | " + " | ".join(METRICS) + " | loop wall s |")
+    print("| case | step ms | " + " | ".join(METRICS) + " | loop CPU s |")
     print("|---" * (len(METRICS) + 3) + "|")
     for name, case in CASES.items():
         duration = args.duration if "figure8" in name else None
