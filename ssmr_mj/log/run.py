@@ -11,17 +11,18 @@ Per control period (docs/logging.md has the schemas and units):
 
 | topic | every | precision | what |
 |---|---|---|---|
-| ``/command`` | period | exact (``repr``) | the controller's torques (``--verify`` replays them) |
+| ``/command`` | period | exact | the controller's torques (``--verify`` replays them) |
 | ``/replay`` | period | exact (float64 bytes) | the series the metrics need (``REPLAY_FIELDS``) |
-| ``/tf`` | ``plot_every`` | 9 digits | world -> chassis -> arms -> wheels |
-| ``/pose``, ``/reference_pose`` | ``plot_every`` | 9 digits | robot and reference poses |
-| ``/wheels``, ``/body`` | ``plot_every`` | 9 digits | the observation |
-| ``/controller`` | ``plot_every`` | 9 digits | the controller's internals |
-| ``/tracking`` | ``plot_every`` | 9 digits | tracking errors |
+| ``/tf`` | ``plot_every`` | exact | world -> chassis -> arms -> wheels |
+| ``/pose``, ``/reference_pose`` | ``plot_every`` | exact | robot and reference poses |
+| ``/wheels``, ``/body`` | ``plot_every`` | exact | the observation |
+| ``/controller`` | ``plot_every`` | exact | the controller's internals |
+| ``/tracking`` | ``plot_every`` | exact | tracking errors |
 
-``/replay`` carries its numbers as one base64 string of little-endian float64 (about 1 us a
-period, against ~0.6 us per number for ``repr`` text): it is what lets ``ssmr replay
---metrics`` give the run's metrics bit for bit and re-score a run 50x faster than it ran;
+Every number is written as the shortest text that reads back to the same float64 (orjson).
+``/replay`` is the runner's record row as one base64 string of little-endian float64: it is
+what lets ``ssmr replay --metrics`` give the run's metrics bit for bit and re-score a run 50x
+faster than it ran;
 ``/state`` (exact, 1 Hz and at the end) restarts the simulation for ``--verify``.
 """
 

@@ -124,22 +124,29 @@ def _git_commit() -> str:
     if not (root / ".git").exists():
         return "unknown"
     try:
-        head = subprocess.run(
-            ["git", "-C", str(root), "rev-parse", "HEAD"],
+        # One git call gives both the commit and whether tracked files changed (each git
+        # process costs tens of milliseconds of every logged run's start).
+        lines = subprocess.run(
+            [
+                "git",
+                "-C",
+                str(root),
+                "status",
+                "--porcelain=v2",
+                "--branch",
+                "--untracked-files=no",
+            ],
             capture_output=True,
             text=True,
             timeout=5,
             check=True,
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=True,
-        ).stdout.strip()
+        ).stdout.splitlines()
     except (OSError, subprocess.SubprocessError):
         return "unknown"
+    head = next((ln.split()[2] for ln in lines if ln.startswith("# branch.oid ")), "unknown")
+    if head == "(initial)":  # no commit yet
+        return "unknown"
+    dirty = any(not ln.startswith("#") for ln in lines)
     return head + ("-dirty" if dirty else "")
 
 
