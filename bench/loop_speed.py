@@ -4,9 +4,12 @@ Ratios, each measured in one interleaved run on this machine:
 
 - ``process_vs_bare``: the whole ``ssmr run --controller coordinated_arc --trajectory figure8
   --terrain iso-c`` process (default logging, start-up included, 126 s simulated) divided by
-  bare stepping of the same compiled model for the same simulated time
-  (``mj_step(model, data, nstep=10)`` per control period, constant torques, in a process of
-  its own, timed around the loop). Target <= 1.25. CPU seconds (``bench/ratios.py``).
+  bare stepping of the same compiled model through the same motion: the run's own applied
+  torques, recorded once, then ``d.ctrl[:] = torque; mj_step(model, data, nstep=10)`` per
+  control period from the run's initial state, in a process of its own, timed around the
+  loop (a robot left standing still steps about twice as fast as one driving the
+  figure-eight, so constant torques would flatter nothing). Target <= 1.25. CPU seconds
+  (``bench/ratios.py``).
 - ``log_vs_nolog``: that process divided by the same with ``--no-log``. Target <= 1.10.
 - ``nolog_vs_bare`` (no target): the loop without logging, against bare stepping.
 
@@ -31,24 +34,56 @@ import ratios  # noqa: E402
 RUN = ("--controller", "coordinated_arc", "--trajectory", "figure8", "--terrain", "iso-c")
 
 
-def bare_seconds(duration_s: float | None) -> float:
-    """Times bare stepping of the ISO C scene for the figure-eight's duration; prints it."""
+def record_commands(duration_s: float | None, path: str) -> None:
+    """Runs the benchmark's scenario once and saves the torques its plant applied (.npy)."""
+    import numpy as np
+
+    from ssmr_mj.run.scenario_run import run_scenario
+    from ssmr_mj.scenario.core import scenario_from_dict
+
+    outcome = run_scenario(scenario_from_dict(scenario_data(duration_s)))
+    if outcome.status != "completed":
+        raise SystemExit(f"the run {outcome.status}: {outcome.reason}")
+    np.save(path, outcome.result.series["motor_torque_nm"])  # after the limit: d.ctrl
+
+
+def scenario_data(duration_s: float | None) -> dict:
+    """Returns the scenario ``ssmr run`` builds from ``RUN`` (and ``--duration``)."""
+    data = {
+        "controller": {"name": "coordinated_arc"},
+        "trajectory": {"kind": "figure8"},
+        "terrain": {"preset": "iso-c"},
+        "plant": "mujoco",
+    }
+    if duration_s is not None:
+        data["duration_s"] = duration_s
+    return data
+
+
+def bare_seconds(commands_path: str) -> float:
+    """Returns the CPU seconds of bare stepping through the run's own motion.
+
+    The same compiled model from the same initial state, with the torques the run applied,
+    period by period: ``d.ctrl[:] = torque; mj_step(model, data, nstep=10)``. The states are
+    the run's, bit for bit (what ``ssmr replay --verify`` relies on), so the physics work is
+    exactly the run's, without the loop around it.
+    """
     import mujoco
     import numpy as np
 
-    from ssmr_mj.plants.base import InitialState
-    from ssmr_mj.plants.mujoco import Simulation
-    from ssmr_mj.task.trajectories import make_trajectory
+    from ssmr_mj.run.scenario_run import build_run
+    from ssmr_mj.scenario.core import scenario_from_dict
+    from ssmr_mj.task.trajectories import initial_state_on_trajectory
 
-    seconds = duration_s or make_trajectory("figure8").default_duration_s
-    sim = Simulation(terrain="iso-c")
-    sim.reset(InitialState(v_x_mps=0.2))
+    commands = np.load(commands_path)
+    built = build_run(scenario_from_dict(scenario_data(None)))
+    sim = built.plant.plant
+    sim.reset(initial_state_on_trajectory(built.trajectory, built.lookahead_m))
     model, data = sim.model, sim.data
-    data.ctrl[:] = np.full(4, 0.004)  # a slow roll: stays on the ground the whole time
-    periods = round(seconds / sim.control_period_s)
-    step, n_sub = mujoco.mj_step, sim.n_substeps
+    ctrl, step, n_sub = data.ctrl, mujoco.mj_step, sim.n_substeps
     start = time.process_time()
-    for _ in range(periods):
+    for torque in commands:
+        ctrl[:] = torque
         step(model, data, nstep=n_sub)
     return time.process_time() - start
 
@@ -57,15 +92,21 @@ def main() -> None:
     """Prints the ratio lines (and the before lines with --base)."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--duration", type=float, default=None, help="simulated s")
-    parser.add_argument("--measure-bare", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--measure-bare", metavar="NPY", help=argparse.SUPPRESS)
+    parser.add_argument("--record", metavar="NPY", help=argparse.SUPPRESS)
     ratios.add_base_argument(parser)
     args = parser.parse_args()
     duration = () if args.duration is None else ("--duration", str(args.duration))
+    if args.record:
+        record_commands(args.duration, args.record)
+        return
     if args.measure_bare:
-        print(f"bare {bare_seconds(args.duration):.6f}")
+        print(f"bare {bare_seconds(args.measure_bare):.6f}")
         return
     me = __file__
     with tempfile.TemporaryDirectory() as out:
+        commands = f"{out}/commands.npy"
+        ratios.cpu(ratios.command(None, me, "--record", commands, *duration))
 
         def ssmr(root: str | None, *extra: str) -> float:
             cli = ratios.command(root, "-m", "ssmr_mj.cli", "run", *RUN, *duration, *extra)
@@ -73,7 +114,7 @@ def main() -> None:
 
         measures = {
             "bare": lambda root: ratios.printed(
-                ratios.command(root, me, "--measure-bare", *duration)
+                ratios.command(root, me, "--measure-bare", commands)
             ),
             "run": lambda root: ssmr(root, "--out", out),
             "run --no-log": lambda root: ssmr(root, "--no-log"),
