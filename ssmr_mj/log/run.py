@@ -14,6 +14,7 @@ Per control period (docs/logging.md has the schemas and units):
 | ``/command`` | period | exact | the controller's torques (``--verify`` replays them) |
 | ``/replay`` | period | exact (float64 bytes) | the series the metrics need (``REPLAY_FIELDS``) |
 | ``/tf`` | ``plot_every`` | exact | world -> chassis -> arms -> wheels |
+| ``/robot`` | once | exact | the robot's geoms on those frames (``robot_scene``) |
 | ``/pose``, ``/reference_pose`` | ``plot_every`` | exact | robot and reference poses |
 | ``/wheels``, ``/body`` | ``plot_every`` | exact | the observation |
 | ``/controller`` | ``plot_every`` | exact | the controller's internals |
@@ -33,7 +34,7 @@ import dataclasses
 import json
 import math
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from datetime import datetime
 from pathlib import Path
 from typing import Any
@@ -42,15 +43,18 @@ import numpy as np
 
 from ssmr_mj.errors import ConfigError
 from ssmr_mj.faults import EventPlant
-from ssmr_mj.log.mcap import RunLogger, run_metadata, yaw_quat_wxyz
+from ssmr_mj.log.mcap import LogLevel, RunLogger, run_metadata, yaw_quat_wxyz
 from ssmr_mj.log.mcap import encoding as _enc
 from ssmr_mj.log.mcap import schemas as _schemas
 from ssmr_mj.log.mcap.files import reserve_unique
+from ssmr_mj.log.mcap.sink import MessageSink
+from ssmr_mj.log.robot_scene import ROBOT_TOPIC, robot_scene_update
 from ssmr_mj.plants.base import InitialState, Plant
 from ssmr_mj.plants.observation import Observation
 from ssmr_mj.plants.reference import ReferencePlant
 from ssmr_mj.robot import names
 from ssmr_mj.robot.params import WHEELS, RobotParams
+from ssmr_mj.robot.scene import build_spec, compile_spec
 from ssmr_mj.run.runner import Period
 from ssmr_mj.task.controller import Controller, Trajectory
 from ssmr_mj.task.record import PERIOD_RECORD, RECORD_WIDTH
@@ -63,6 +67,9 @@ LOG_FORMAT_VERSION = 1
 DEFAULT_PLOT_EVERY = 5
 """Default period of the plotting channels, in control periods (20 Hz at 10 ms): at every
 period they cost ~45% of the closed loop (``bench/logging_overhead.py``), at every 5th ~3%."""
+
+PLANAR_GROUND_MARGIN_M = 1.0
+"""How far the flat ground drawn for a planar plant reaches beyond the reference path, m."""
 
 DEFAULT_LOG_DIR = Path("logs")
 """Where ``ssmr run`` writes its logs unless told otherwise."""
@@ -125,6 +132,7 @@ METRICS_SCHEMA: dict[str, Any] = {
 EXTRA_CHANNELS: tuple[tuple[str, dict[str, Any], str], ...] = (
     ("/replay", REPLAY_SCHEMA, "every control period"),
     ("/metrics", METRICS_SCHEMA, "once, when the run completes"),
+    (ROBOT_TOPIC, _schemas.SCENE_UPDATE, "once, at the start"),
 )
 """Channels this module adds to the ``mcaplog`` standard ones: (topic, schema, rate)."""
 
@@ -542,7 +550,7 @@ class RunRecorder:
         self._log_static(duration_s)
 
     def _log_static(self, duration_s: float) -> None:
-        """Logs the terrain and the reference path (once, at t = 0)."""
+        """Logs the terrain, the reference path and the robot (once, at t = 0)."""
         period = self.plant.control_period_s
         n = max(2, min(2000, round(duration_s / period) + 1))
         times = np.linspace(0.0, duration_s, n)
@@ -556,8 +564,30 @@ class RunRecorder:
                 xs, ys, heights = np.array([x0, x1]), np.array([y0, y1]), np.zeros((2, 2))
             else:
                 xs, ys, heights = height_grid(terrain)
-            self.log.log_terrain(0, xs, ys, heights)
+        else:  # a planar plant drives on flat ground: draw it under the path, 1 m around
+            lo, hi = path.min(axis=0) - PLANAR_GROUND_MARGIN_M, path.max(axis=0) + 1.0
+            xs, ys, heights = np.array([lo[0], hi[0]]), np.array([lo[1], hi[1]]), np.zeros((2, 2))
+        self.log.log_terrain(0, xs, ys, heights)
         self.log.log_path(0, np.column_stack((path, z)))
+        self._log_robot()
+
+    def _log_robot(self) -> None:
+        """Logs the robot's geoms on ``/robot``, on the ``/tf`` frames (``log.robot_scene``).
+
+        The reference plant has no MJCF of its own: it shows the model its ``RobotParams``
+        build, at static ride, moved by its planar frames.
+        """
+        if self.kind == "mujoco":
+            model = base_plant(self.plant).model
+        else:
+            model = compile_spec(build_spec(self.plant.robot)[0])
+        frames = [child for _, child in self._frames.encoder.frames]
+        update, skipped = robot_scene_update(model, frames)
+        self.log.log_json(ROBOT_TOPIC, 0, update)
+        if skipped:
+            self.log.log_event(
+                0, "robot scene: not drawn: " + ", ".join(skipped), level=LogLevel.WARNING
+            )
 
     def on_step(self, period: Period) -> None:
         """Logs one control period (``run_closed_loop``'s ``on_step``; see the module table).
@@ -647,6 +677,7 @@ def open_run_log(
     settings: Mapping[str, Any],
     metadata: Mapping[str, Any] | None = None,
     attachments: Mapping[str, bytes | str] | None = None,
+    sinks: Sequence[MessageSink] = (),
 ) -> RunLog:
     """Opens the log of a run: metadata, attachments and channels (the batch code's entry).
 
@@ -657,6 +688,7 @@ def open_run_log(
         settings: the ``run.json`` attachment (see :func:`run_settings`).
         metadata: more ``run`` metadata keys (strings, or anything JSON).
         attachments: more attachments (``scenario.toml``...).
+        sinks: where every message goes too (``ssmr_mj.log.live.LiveServer``).
 
     Returns:
         The open :class:`RunLog` (a context manager).
@@ -688,4 +720,4 @@ def open_run_log(
         files.update(_model_attachments(base_plant(plant)))
     files.update(attachments or {})
     # replace: a batch rerun writes its run id's log again (default_log_path names are new).
-    return RunLog(path, metadata=meta, attachments=files, replace=True)
+    return RunLog(path, metadata=meta, attachments=files, replace=True, sinks=sinks)
