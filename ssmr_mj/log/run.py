@@ -11,18 +11,19 @@ Per control period (docs/logging.md has the schemas and units):
 
 | topic | every | precision | what |
 |---|---|---|---|
-| ``/command`` | period | exact (``repr``) | the controller's torques (``--verify`` replays them) |
+| ``/command`` | period | exact | the controller's torques (``--verify`` replays them) |
 | ``/replay`` | period | exact (float64 bytes) | the series the metrics need (``REPLAY_FIELDS``) |
-| ``/tf`` | ``plot_every`` | 9 digits | world -> chassis -> arms -> wheels |
+| ``/tf`` | ``plot_every`` | exact | world -> chassis -> arms -> wheels |
 | ``/robot`` | once | exact | the robot's geoms on those frames (``robot_scene``) |
-| ``/pose``, ``/reference_pose`` | ``plot_every`` | 9 digits | robot and reference poses |
-| ``/wheels``, ``/body`` | ``plot_every`` | 9 digits | the observation |
-| ``/controller`` | ``plot_every`` | 9 digits | the controller's internals |
-| ``/tracking`` | ``plot_every`` | 9 digits | tracking errors |
+| ``/pose``, ``/reference_pose`` | ``plot_every`` | exact | robot and reference poses |
+| ``/wheels``, ``/body`` | ``plot_every`` | exact | the observation |
+| ``/controller`` | ``plot_every`` | exact | the controller's internals |
+| ``/tracking`` | ``plot_every`` | exact | tracking errors |
 
-``/replay`` carries its numbers as one base64 string of little-endian float64 (about 1 us a
-period, against ~0.6 us per number for ``repr`` text): it is what lets ``ssmr replay
---metrics`` give the run's metrics bit for bit and re-score a run 50x faster than it ran;
+Every number is written as the shortest text that reads back to the same float64 (orjson).
+``/replay`` is the runner's record row as one base64 string of little-endian float64: it is
+what lets ``ssmr replay --metrics`` give the run's metrics bit for bit and re-score a run 50x
+faster than it ran;
 ``/state`` (exact, 1 Hz and at the end) restarts the simulation for ``--verify``.
 """
 
@@ -54,8 +55,9 @@ from ssmr_mj.plants.reference import ReferencePlant
 from ssmr_mj.robot import names
 from ssmr_mj.robot.params import WHEELS, RobotParams
 from ssmr_mj.robot.scene import build_spec, compile_spec
+from ssmr_mj.run.runner import Period
 from ssmr_mj.task.controller import Controller, Trajectory
-from ssmr_mj.task.record import PERIOD_RECORD, RECORD_WIDTH, fill_row
+from ssmr_mj.task.record import PERIOD_RECORD, RECORD_WIDTH
 from ssmr_mj.task.trajectories import TRAJECTORIES
 from ssmr_mj.terrain import ground_height, height_grid
 
@@ -169,52 +171,47 @@ class RunLog(RunLogger):
 # encoders of the per-period messages
 # --------------------------------------------------------------------------------------------
 class TransformsEncoder:
-    """``foxglove.FrameTransforms`` for a fixed list of (parent, child) frames, one format.
+    """``foxglove.FrameTransforms`` for a fixed list of (parent, child) frames, one template.
 
     Args:
         frames: (parent, child) frame ids in message order.
     """
 
+    _STAMP = "\x00"  # where the timestamp goes: a JSON string literal never holds a raw NUL
+
     def __init__(self, frames: list[tuple[str, str]]) -> None:
         self.frames = list(frames)
+
+        def literal(text: str) -> str:
+            return _enc.json_string(text).replace("{", "{{").replace("}", "}}")
+
         one = (
-            '{"timestamp":{"sec":%d,"nsec":%d},"parent_frame_id":PARENT,'
-            '"child_frame_id":CHILD,"translation":{"x":%.9g,"y":%.9g,"z":%.9g},'
-            '"rotation":{"x":%.9g,"y":%.9g,"z":%.9g,"w":%.9g}}'
+            '{{"timestamp":' + self._STAMP + ',"parent_frame_id":PARENT,"child_frame_id":CHILD,'
+            '"translation":{{"x":{},"y":{},"z":{}}},"rotation":{{"x":{},"y":{},"z":{},"w":{}}}}}'
         )
-        parts = [
-            one.replace("PARENT", _enc.json_string(p).replace("%", "%%")).replace(
-                "CHILD", _enc.json_string(c).replace("%", "%%")
-            )
-            for p, c in self.frames
-        ]
-        self._format = '{"transforms":[' + ",".join(parts) + "]}"
-        self.buffer = np.zeros((len(self.frames), 9))
-        """(n, 9) rows: sec, nsec, x, y, z (m), qx, qy, qz, qw: fill, then :meth:`encode`."""
+        parts = [one.replace("PARENT", literal(p)).replace("CHILD", literal(c)) for p, c in frames]
+        self._template = _enc.NumberTemplate('{{"transforms":[' + ",".join(parts) + "]}}")
+        self.buffer = np.zeros((len(self.frames), 7))
+        """(n, 7) rows: x, y, z (m), qx, qy, qz, qw: fill, then :meth:`encode`."""
 
     def encode(self, t_ns: int) -> tuple[bytes, int]:
         """Encodes the rows of :attr:`buffer` at ``t_ns``; returns (JSON, non-finite count)."""
-        buf = self.buffer
-        buf[:, 0], buf[:, 1] = divmod(t_ns, 1_000_000_000)
-        values = buf.ravel().tolist()
-        if math.isfinite(sum(values)):
-            return (self._format % tuple(values)).encode(), 0
-        transforms = [
-            (p, c, row[2:5], (row[8], row[5], row[6], row[7]))
-            for (p, c), row in zip(self.frames, buf.tolist(), strict=True)
-        ]
-        return _enc.encode_frame_transforms(t_ns, transforms)
+        data, bad = self._template.fill(self.buffer.ravel())
+        stamp = b'{"sec":%d,"nsec":%d}' % divmod(t_ns, 1_000_000_000)
+        return data.replace(b"\x00", stamp), bad
 
 
 class _LazyFlat:
     """A FlatEncoder whose fields come from the first mapping it sees (controller internals).
 
-    Falls back to ``None`` (the caller uses ``jsonsafe``) whenever the names or sizes change.
+    Arrays of more than one dimension are written flat (row by row). Falls back to ``None``
+    (the caller uses ``jsonsafe``) whenever the names or sizes change.
     """
 
     def __init__(self) -> None:
         self._keys: tuple[str, ...] | None = None
         self._encoder: _enc.FlatEncoder | None = None
+        self._flatten: tuple[int, ...] = ()
 
     def encode(self, values: Mapping[str, Any]) -> tuple[bytes, int] | None:
         keys = tuple(values)
@@ -227,12 +224,16 @@ class _LazyFlat:
                     for (_, n), v in zip(fields, values.values(), strict=True)
                 )
                 self._encoder = None if empty else _enc.FlatEncoder(fields)
+                self._flatten = tuple(i for i, v in enumerate(values.values()) if np.ndim(v) > 1)
             except (TypeError, ValueError):
                 self._encoder = None
         if self._encoder is None:
             return None
+        items = list(values.values())
+        for i in self._flatten:
+            items[i] = np.ravel(items[i])
         try:
-            return self._encoder.encode(list(values.values()))
+            return self._encoder.encode(items)
         except (TypeError, ValueError):
             return None
 
@@ -287,7 +288,7 @@ class _MujocoFrames:
         self.axis = np.array([m.joint(j).axis for j in joints])
         body_quat = np.array([m.body(b).quat for b in bodies])
         self.body_quat = None if np.all(body_quat == [1.0, 0.0, 0.0, 0.0]) else body_quat
-        self.encoder.buffer[1:, 2:5] = [m.body(b).pos for b in bodies]
+        self.encoder.buffer[1:, 0:3] = [m.body(b).pos for b in bodies]
 
     def root_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Returns the chassis position (3,) m and quaternion (4,) w, x, y, z."""
@@ -298,19 +299,19 @@ class _MujocoFrames:
         """Returns the FrameTransforms message at the current state."""
         buf = self.encoder.buffer
         pos, quat = self.root_pose()
-        buf[0, 2:5] = pos
-        buf[0, 5:8] = quat[1:4]
-        buf[0, 8] = quat[0]
+        buf[0, 0:3] = pos
+        buf[0, 3:6] = quat[1:4]
+        buf[0, 6] = quat[0]
         half = 0.5 * self.qpos[self.adr]
         s = np.sin(half)
         if self.body_quat is None:
-            buf[1:, 5:8] = self.axis * s[:, None]
-            buf[1:, 8] = np.cos(half)
+            buf[1:, 3:6] = self.axis * s[:, None]
+            buf[1:, 6] = np.cos(half)
         else:
             joint = np.column_stack((np.cos(half), self.axis * s[:, None]))
             local = _quat_mul(self.body_quat, joint)
-            buf[1:, 5:8] = local[:, 1:4]
-            buf[1:, 8] = local[:, 0]
+            buf[1:, 3:6] = local[:, 1:4]
+            buf[1:, 6] = local[:, 0]
         return self.encoder.encode(t_ns)
 
 
@@ -323,7 +324,7 @@ class _PlanarFrames:
         self.z_m = robot.wheel_radius_m
         for i in range(4):
             x, y = robot.wheel_contact_xy(i)
-            self.encoder.buffer[1 + i, 2:5] = (x, y, 0.0)
+            self.encoder.buffer[1 + i, 0:3] = (x, y, 0.0)
         self._pos = np.zeros(3)
         self._quat = np.zeros(4)
 
@@ -337,12 +338,12 @@ class _PlanarFrames:
         """Returns the FrameTransforms message for ``obs``."""
         buf = self.encoder.buffer
         pos, quat = self.root_pose(obs)
-        buf[0, 2:5] = pos
-        buf[0, 5:8] = quat[1:4]
-        buf[0, 8] = quat[0]
+        buf[0, 0:3] = pos
+        buf[0, 3:6] = quat[1:4]
+        buf[0, 6] = quat[0]
         half = 0.5 * np.asarray(obs.wheel_angle_rad)
-        buf[1:, 6] = np.sin(half)  # about the body y axis
-        buf[1:, 8] = np.cos(half)
+        buf[1:, 4] = np.sin(half)  # about the body y axis
+        buf[1:, 6] = np.cos(half)
         return self.encoder.encode(t_ns)
 
 
@@ -498,6 +499,7 @@ def default_log_path(
 # the per-period recorder
 # --------------------------------------------------------------------------------------------
 _TWO_PI = 2.0 * math.pi
+_F8LE = np.dtype("<f8")
 
 
 class RunRecorder:
@@ -506,7 +508,8 @@ class RunRecorder:
     Args:
         log: the open log.
         plant: the plant being run (frames and ``/state`` come from it).
-        trajectory: the reference (sampled again at each period's time).
+        trajectory: the reference (its path is logged once; each period's sample is the
+            runner's).
         lookahead_m: L, m (for the tracking errors).
         duration_s: the run's length, s (for the reference path).
         plot_every: log the plotting channels every this many periods (1: all).
@@ -543,7 +546,6 @@ class RunRecorder:
             [(n, k) for n, k, _ in _schemas.COMMAND_FIELDS], exact=True
         )
         self._tracking = _enc.FlatEncoder([(n, 0) for n, _ in TRACKING_NAMES])
-        self._replay = np.empty(REPLAY_WIDTH, dtype="<f8")
         self._internals = _LazyFlat()
         self._log_static(duration_s)
 
@@ -587,22 +589,27 @@ class RunRecorder:
                 0, "robot scene: not drawn: " + ", ".join(skipped), level=LogLevel.WARNING
             )
 
-    def on_step(self, t: float, obs: Observation, command: np.ndarray, internals: dict) -> None:
-        """Logs one control period (``run_closed_loop``'s ``on_step``; see the module table)."""
+    def on_step(self, period: Period) -> None:
+        """Logs one control period (``run_closed_loop``'s ``on_step``; see the module table).
+
+        ``/replay`` is the runner's own record row (bit for bit) and the reference is the
+        runner's sample: nothing is sampled or filled twice. The controller's internals are
+        asked for only in the periods the plotting channels are logged.
+        """
         log = self.log
         k = self.steps
         self.steps = k + 1
-        t_ns = round(t * 1e9)
+        t_ns = round(period.t_s * 1e9)
         put = log.log_encoded
         if self._get_state is not None and k % self.state_every == 0:
             log.log_state(t_ns, self._get_state())
-        p, v, a = self.trajectory.sample(t)
-        put("/command", t_ns, *self._command.encode((command,)))
-        r = self._replay
-        fill_row(r, obs, command, (p, v, a))  # the runner's own row: bit for bit
-        put("/replay", t_ns, b'{"f64le_base64":"' + base64.b64encode(r.tobytes()) + b'"}')
+        put("/command", t_ns, *self._command.encode((period.command,)))
+        row = period.row if period.row.dtype == _F8LE else period.row.astype(_F8LE)
+        put("/replay", t_ns, b'{"f64le_base64":"' + base64.b64encode(row.data) + b'"}')
         if k % self.plot_every:
             return
+        obs = period.obs
+        p, v, a = period.reference
         put("/tf", t_ns, *self._frames.encode(t_ns, obs))
         log.log_observation(t_ns, obs)
         if self.kind == "mujoco":
@@ -615,6 +622,7 @@ class RunRecorder:
         log.log_pose(
             t_ns, (float(p[0]), float(p[1]), float(pos[2])), yaw_quat_wxyz(ref_yaw), reference=True
         )
+        internals = period.internals()
         encoded = self._internals.encode(internals)
         if encoded is None:
             log.log_controller(t_ns, internals)
