@@ -13,12 +13,15 @@ LOCK_VENV := .venv-lock
 .PHONY: demo drive test lint format bench mjcf docs lock clean
 
 # The lock pins pip and setuptools too; the project itself installs without resolving anything
-# (--no-deps) and builds with the locked setuptools (--no-build-isolation).
+# (--no-deps) and builds with the locked setuptools (--no-build-isolation). Its bytecode is
+# compiled here: with PYTHONDONTWRITEBYTECODE set (as on these machines) every process would
+# otherwise compile ~160 modules again, 0.2-0.35 s of each `ssmr` start (docs/performance.md).
 $(STAMP): pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --require-virtualenv -r $(LOCK)
 	$(PY) -m pip install --quiet --require-virtualenv --no-deps --no-build-isolation -e .
 	$(PY) -m pip check
+	$(PY) -m compileall -q ssmr_mj controllers mjcf scenarios
 	touch $(STAMP)
 
 # Refresh on purpose (and say why in the commit): resolves pyproject.toml's ranges in a
@@ -58,13 +61,14 @@ format: $(STAMP)
 	$(VENV)/bin/ruff format .
 	$(VENV)/bin/ruff check --fix .
 
+# Every ratio of docs/performance.md beside its target (bench/all.py lists the scripts).
 bench: $(STAMP)
-	$(PY) bench/physics.py
+	$(PY) bench/all.py
 
 mjcf: $(STAMP)
 	$(VENV)/bin/ssmr mjcf --out mjcf
 
-# Rewrite the generated tables in mjcf/README.md and docs/scenarios.md (a test checks them).
+# Rewrite the generated tables in mjcf/README.md, docs/scenarios.md, docs/model.md (a test checks them).
 docs: $(STAMP)
 	$(PY) -m ssmr_mj.docs_tables
 
