@@ -1,12 +1,14 @@
-"""Runs every benchmark of the speed goals and prints their ratio lines together.
+"""``make bench``: runs every ratio benchmark and prints each ratio beside its target.
 
-Each script prints one line per goal, ``ratio <name> <value> target <op><value> <met|NOT met>``,
-measured in one run of that script; this runner runs them one after another with this
-interpreter and ends with all those lines. Exit code 1 if a script failed (a missed target is
-reported, not an error: on a shared machine it can be the neighbours' load).
+Each script in ``SCRIPTS`` prints lines ``ratio <name> <value> target <op><value> <met|NOT
+met>`` (``bench/ratios.py``); this runner runs them one after the other, passes its options
+on, and repeats the ratio lines at the end as one table. Add a benchmark by adding its script
+to ``SCRIPTS``. Nothing is asserted: a target not met is reported, not failed.
 
-Run: ``.venv/bin/python bench/all.py [--quick]`` (``--quick``: fewer repetitions, smaller
-batches).
+    .venv/bin/python bench/all.py [--base ROOT] [--rounds N] [--only NAME...]
+
+``--base ROOT`` measures another checkout in the same rounds (``before`` lines): the
+before/after tables of docs/performance.md come from that.
 """
 
 from __future__ import annotations
@@ -16,36 +18,47 @@ import subprocess
 import sys
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
+BENCH = Path(__file__).resolve().parent
 
-SCRIPTS: list[tuple[str, list[str], list[str]]] = [
-    ("replay.py", [], ["--repeat", "1", "--replays", "3"]),
-    ("batch.py", ["--ray"], ["--ray", "--repeat", "1", "--duration", "5"]),
-    ("batch_scale.py", [], ["--sizes", "200", "2000"]),
-]
-"""(script, its arguments, its arguments with ``--quick``)."""
+SCRIPTS: tuple[str, ...] = (
+    "startup.py",
+    "reference_speed.py",
+    "loop_speed.py",
+    "replay.py",
+    "batch.py",
+    "batch_scale.py",
+)
+"""The ratio benchmarks, in running order (the quick ones first)."""
 
 
 def main() -> int:
-    """Runs the scripts; returns 1 if any failed."""
+    """Runs the scripts; returns 1 if one of them failed (a target not met is not a failure)."""
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--quick", action="store_true", help="smaller, shorter measurements")
+    parser.add_argument("--base", default=None, metavar="ROOT")
+    parser.add_argument("--rounds", type=int, default=None)
+    parser.add_argument("--only", nargs="*", default=None, metavar="SCRIPT")
     args = parser.parse_args()
-    ratios: list[str] = []
-    failed = []
-    for script, full, quick in SCRIPTS:
-        argv = [sys.executable, str(HERE / script), *(quick if args.quick else full)]
+    extra = []
+    if args.base:
+        extra += ["--base", args.base]
+    if args.rounds:
+        extra += ["--rounds", str(args.rounds)]
+    lines, failed = [], False
+    for script in SCRIPTS:
+        if args.only and Path(script).stem not in args.only and script not in args.only:
+            continue
         print(f"== {script}", flush=True)
-        result = subprocess.run(argv, capture_output=True, text=True)
-        sys.stdout.write(result.stdout)
-        if result.returncode != 0:
-            failed.append(script)
-            sys.stdout.write(result.stderr)
-        ratios += [line for line in result.stdout.splitlines() if line.startswith("ratio ")]
-    print("== ratios")
-    print("\n".join(ratios))
-    if failed:
-        print(f"failed: {', '.join(failed)}")
+        done = subprocess.run(
+            [sys.executable, str(BENCH / script), *extra], stdout=subprocess.PIPE, text=True
+        )
+        print(done.stdout, end="", flush=True)
+        if done.returncode != 0:
+            print(f"{script}: failed ({done.returncode})")
+            failed = True
+        lines += [ln for ln in done.stdout.splitlines() if ln.startswith(("ratio ", "before "))]
+    print("== summary")
+    for line in sorted(lines, key=lambda ln: (ln.split()[1], ln.split()[0] != "before")):
+        print(line)
     return 1 if failed else 0
 
 

@@ -117,7 +117,15 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=20.0, help="simulated s per run")
     parser.add_argument("--ray", action="store_true", help="also a local Ray cluster, 2 CPUs")
     parser.add_argument("--repeat", type=int, default=3, help="rounds (default 3)")
+    parser.add_argument("--base", default=None, metavar="ROOT", help="not measured here")
+    parser.add_argument("--rounds", type=int, default=None, help="rounds (make bench)")
     args = parser.parse_args()
+    if args.base:
+        # A process pool's workers import the installed checkout, not the one
+        # bench/checkout.py maps: run this script with the other checkout's venv instead.
+        print(f"note: --base {args.base} is not measured by this script")
+    if args.rounds:
+        args.repeat = args.rounds
     cases = [("serial", "inline", 1), ("2 workers", "process", 2)]
     if args.ray:
         cases.append(("ray, 2 CPUs", "ray", 2))

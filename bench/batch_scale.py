@@ -90,7 +90,13 @@ def main() -> None:
     parser.add_argument("--sizes", type=int, nargs="+", default=[1000, 10000])
     parser.add_argument("--duration", type=float, default=0.2, help="simulated s per run")
     parser.add_argument("--command", default=None, help="python prefix that runs a script")
+    parser.add_argument("--base", default=None, metavar="ROOT", help="not measured here")
+    parser.add_argument("--rounds", type=int, default=None, help="rounds (make bench)")
     args = parser.parse_args()
+    if args.base:
+        # A process pool's workers import the installed checkout, not the one
+        # bench/checkout.py maps: run this script with the other checkout's venv instead.
+        print(f"note: --base {args.base} is not measured by this script")
     command = shlex.split(args.command) if args.command else [sys.executable]
     print(f"command: {shlex.join(command)}; runs of {args.duration:g} s on the reference plant")
     print(

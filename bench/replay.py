@@ -57,8 +57,20 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=2, help="simulations (default 2)")
     parser.add_argument("--replays", type=int, default=5, help="replays per simulation (5)")
     parser.add_argument("--command", default=None, help="the ssmr to run (default this venv's)")
+    parser.add_argument("--base", default=None, metavar="ROOT", help="another checkout too")
+    parser.add_argument("--rounds", type=int, default=None, help="same as --repeat (make bench)")
     args = parser.parse_args()
+    if args.rounds:
+        args.repeat = args.rounds
     ssmr = shlex.split(args.command) if args.command else default_command()
+    measure(args, ssmr, "ratio")
+    if args.base:  # the other checkout, with this venv (bench/checkout.py), measured the same way
+        base = [sys.executable, str(Path(__file__).with_name("checkout.py")), args.base]
+        measure(args, [*base, "-m", "ssmr_mj.cli"], "before")
+
+
+def measure(args: argparse.Namespace, ssmr: list[str], label: str) -> None:
+    """Times ``args.repeat`` simulations and their replays with ``ssmr``; prints the ratios."""
     sims: list[tuple[float, float]] = []
     replays: list[tuple[float, float]] = []
     loads = [os.getloadavg()[0]]
@@ -92,9 +104,9 @@ def main() -> None:
         f" on {os.cpu_count()} CPUs"
     )
     ratio = sim_wall / rep_wall
-    print(f"ratio replay_cpu_speedup {sim_cpu / rep_cpu:.1f} (CPU time, for reference)")
+    print(f"(CPU time: replay {sim_cpu / rep_cpu:.1f}x faster than simulating)")
     verdict = "met" if ratio >= TARGET else "NOT met"
-    print(f"ratio replay_speedup {ratio:.1f} target >={TARGET:g} {verdict}")
+    print(f"{label} replay_speedup {ratio:.1f} target >={TARGET:g} {verdict}")
 
 
 if __name__ == "__main__":

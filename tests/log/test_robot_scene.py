@@ -1,19 +1,17 @@
 """The robot in the 3D scene: /robot entities on the /tf frames, where MuJoCo puts the geoms.
 
-Schema checks use the project's validator (``ssmr_mj.log.mcap.validate``) against the published
-Foxglove schemas in tests/data/foxglove/.
+Schema checks use ``jsonschema`` against the published Foxglove schema the logs carry
+(``ssmr_mj.log.mcap.schemas.SCENE_UPDATE``; provenance in tests/data/foxglove/README.md).
 """
 
 import copy
-import json
-from pathlib import Path
 
+import jsonschema
 import mujoco
 import numpy as np
 import pytest
 
-from ssmr_mj.log.mcap import open_log
-from ssmr_mj.log.mcap.validate import errors
+from ssmr_mj.log.mcap import open_log, schemas
 from ssmr_mj.log.robot_scene import ROBOT_TOPIC, robot_scene_update
 from ssmr_mj.log.run import base_plant
 from ssmr_mj.log.scenario import ScenarioLog
@@ -23,9 +21,14 @@ from ssmr_mj.robot.scene import build_spec, compile_spec
 from ssmr_mj.run.scenario_run import run_scenario
 from ssmr_mj.scenario.core import load_scenario
 
-PUBLISHED = json.loads(
-    (Path(__file__).parents[1] / "data" / "foxglove" / "SceneUpdate.json").read_text()
-)
+SCENE_UPDATE = jsonschema.Draft202012Validator(schemas.SCENE_UPDATE)
+
+
+def errors(message):
+    """Returns every way ``message`` violates the published foxglove.SceneUpdate ([]: none)."""
+    return [error.message for error in SCENE_UPDATE.iter_errors(message)]
+
+
 PROBE_PERIODS = (0, 40, 85, 115)
 """Control periods (multiples of the default log rate 5) at which MuJoCo's geoms are read."""
 DRAWN = {"chassis_box"} | {
@@ -178,7 +181,7 @@ def test_the_robot_is_written_once_on_frames_that_tf_publishes(rough_run):
     assert log.topic_stats()[ROBOT_TOPIC].message_count == 1
     ((t_ns, update),) = list(log.messages(ROBOT_TOPIC))
     assert t_ns == 0 and update["deletions"] == []
-    assert errors(update, PUBLISHED) == []
+    assert errors(update) == []
     _, tf = next(iter(log.messages("/tf")))
     children = {item["child_frame_id"] for item in tf["transforms"]}
     ids = {e["id"] for e in update["entities"]}
@@ -219,7 +222,7 @@ def test_reference_plant_shows_the_mjcf_robot_moved_by_its_planar_frames(tmp_pat
     log = open_log(path)
     assert log.topic_stats()[ROBOT_TOPIC].message_count == 1
     ((_, update),) = list(log.messages(ROBOT_TOPIC))
-    assert errors(update, PUBLISHED) == []
+    assert errors(update) == []
     frames_of = {e["id"]: e["frame_id"] for e in update["entities"]}
     assert frames_of["robot/fl_arm"] == frames_of["robot/fl_pulley"] == "chassis"
     assert frames_of["robot/fl_wheel"] == "fl_wheel"
@@ -281,7 +284,7 @@ def _small_model(tyre_shape: str | None = None) -> mujoco.MjModel:
 def test_capsules_ellipsoids_meshes_materials_and_unpublished_bodies():
     model = _small_model()
     update, skipped = robot_scene_update(model, ["base"], root="base")
-    assert errors(update, PUBLISHED) == []
+    assert errors(update) == []
     assert skipped == ["ghost (transparent)"]
     base, child = update["entities"]
     assert (base["id"], child["id"]) == ("robot/base", "robot/child")
