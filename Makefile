@@ -42,8 +42,10 @@ lock:
 	rm -rf $(LOCK_VENV)
 
 # The main job: the paper's comparison as a headless batch (re-running resumes it).
+# After a code change the batch refuses to resume runs of the old code (docs/batches.md):
+# `make demo FORCE=1` reruns them all.
 demo: $(STAMP)
-	MUJOCO_GL=egl $(VENV)/bin/ssmr batch paper --out out/batch-paper --resume
+	MUJOCO_GL=egl $(VENV)/bin/ssmr batch paper --out out/batch-paper --resume $(if $(FORCE),--force,)
 	@cat out/batch-paper/results.md
 
 # Open-loop drive over ISO 8608 class C ground, with a summary of loads and travel.
