@@ -304,16 +304,21 @@ def stale_tables(root: Path = REPO_ROOT, *, write: bool = False) -> list[str]:
         root: the repository root.
         write: rewrite the stale tables in place.
     """
-    stale = []
-    for name, (relative, make) in TABLES.items():
-        path = root / relative
-        text = path.read_text(encoding="utf-8")
-        table = make()
-        if committed_table(text, name) != table:
-            stale.append(name)
-            if write:
-                path.write_text(replace_table(text, name, table), encoding="utf-8")
-    return stale
+    return [
+        name
+        for name, (relative, make) in TABLES.items()
+        if _refresh(root / relative, name, make(), write=write)
+    ]
+
+
+def _refresh(path: Path, name: str, table: str, *, write: bool) -> bool:
+    """Whether table ``name`` in ``path`` differs from ``table``; rewrites it if ``write``."""
+    text = path.read_text(encoding="utf-8")
+    if committed_table(text, name) == table:
+        return False
+    if write:
+        path.write_text(replace_table(text, name, table), encoding="utf-8")
+    return True
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -335,12 +340,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
         for name, table in made.items():
             relative = FAULT_TABLES[name][0]
-            path = args.root / relative
-            text = path.read_text(encoding="utf-8")
-            if committed_table(text, name) != table:
+            if _refresh(args.root / relative, name, table, write=not args.check):
                 stale.append((relative, name))
-                if not args.check:
-                    path.write_text(replace_table(text, name, table), encoding="utf-8")
     for relative, name in stale:
         print(f"{relative}: table {name} {'is stale' if args.check else 'rewritten'}")
     return 1 if stale and args.check else 0

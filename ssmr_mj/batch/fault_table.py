@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 CONTROLLER_COLUMNS = (
@@ -39,13 +39,25 @@ def _cell(row: dict[str, str]) -> str:
     return f"{_number(rms)} / {_number(peak)}{lost}"
 
 
-def _path_errors(by: dict, name: str) -> str:
+def _across(by: dict, name: str, key: str, fmt: Callable[[float], str]) -> str:
+    """Returns ``key`` of each controller's run of scenario ``name``, "a / b / c" ("-": none)."""
     out = []
     for controller, _ in CONTROLLER_COLUMNS:
         row = by.get((name, controller))
         ok = row is not None and row["status"] == "completed"
-        out.append(_number(_float(row["path_error_rms"])) if ok else "-")
+        out.append(fmt(_float(row[key])) if ok else "-")
     return " / ".join(out)
+
+
+def _by_scenario(rows: Sequence[dict[str, str]]) -> tuple[dict, list[str]]:
+    """Returns the rows by (scenario, controller), and the scenarios in first-seen order."""
+    by = {(r["scenario"], r["controller"]): r for r in rows}
+    return by, list(dict.fromkeys(r["scenario"] for r in rows))
+
+
+def _markdown(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    return "\n".join(lines + ["| " + " | ".join(row) + " |" for row in rows])
 
 
 def _proposed_extra(row: dict[str, str] | None) -> list[str]:
@@ -64,18 +76,17 @@ def fault_table(rows: Sequence[dict[str, str]]) -> str:
     Args:
         rows: the batch's results.csv rows (one plant).
     """
-    by = {(r["scenario"], r["controller"]): r for r in rows}
-    scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
+    by, scenarios = _by_scenario(rows)
     header = ["scenario", *(h for _, h in CONTROLLER_COLUMNS)]
     header += ["path error RMS (same order)", "proposed coverage", "detection latency (s)"]
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    table = []
     for name in scenarios:
         cells = [name]
         cells += [_cell(by[(name, c)]) if (name, c) in by else "-" for c, _ in CONTROLLER_COLUMNS]
-        cells.append(_path_errors(by, name))
+        cells.append(_across(by, name, "path_error_rms", _number))
         cells += _proposed_extra(by.get((name, "coordinated_arc")))
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+        table.append(cells)
+    return _markdown(header, table)
 
 
 def effort_table(rows: Sequence[dict[str, str]]) -> str:
@@ -87,26 +98,15 @@ def effort_table(rows: Sequence[dict[str, str]]) -> str:
     Args:
         rows: the batch's results.csv rows (one plant).
     """
-    by = {(r["scenario"], r["controller"]): r for r in rows}
-    scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
+    by, scenarios = _by_scenario(rows)
     columns = (
         ("torque_tv_per_s", "torque TV (N m/s)", _number),
         ("torque_limit_fraction", "at limit", lambda v: f"{v:.1%}"),
         ("energy_j", "energy (J)", lambda v: f"{v:.0f}"),
     )
     header = ["scenario", *(title for _, title, _ in columns)]
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    for name in scenarios:
-        cells = [name]
-        for key, _, fmt in columns:
-            values = []
-            for controller, _ in CONTROLLER_COLUMNS:
-                row = by.get((name, controller))
-                ok = row is not None and row["status"] == "completed"
-                values.append(fmt(_float(row[key])) if ok else "-")
-            cells.append(" / ".join(values))
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    table = [[name, *(_across(by, name, k, fmt) for k, _, fmt in columns)] for name in scenarios]
+    return _markdown(header, table)
 
 
 def read_rows(path: Path) -> list[dict[str, str]]:

@@ -52,7 +52,7 @@ from ssmr_mj.errors import ConfigError, PhysicsError
 from ssmr_mj.faults import EventPlant
 from ssmr_mj.plants.base import InitialState
 from ssmr_mj.plants.observation import Observation
-from ssmr_mj.run.scenario_run import EVENT_RNG_STREAM, build_run
+from ssmr_mj.run.scenario_run import EVENT_RNG_STREAM, build_run, record_notices
 from ssmr_mj.scenario.core import Scenario, apply_sets, load_scenario, scenario_from_dict
 from ssmr_mj.task.controller import ControlContext
 from ssmr_mj.task.metrics import derived_series, event_metrics, metrics_of_series
@@ -212,8 +212,7 @@ class TrackingTask:
         fill_row(self._rows[self._count], self._obs, command, self._trajectory.sample(t))
         seen = len(self._plant.records)
         if self._controller is not None:  # what it detected joins the run's events, as in a run
-            for message in self._controller.notices():
-                self._plant.record(t, f"controller: {message}")
+            record_notices(self._controller, self._plant, t)
         info: dict[str, Any] = {"motor_torque_cmd_nm": command.copy()}
         try:
             obs = self._plant.step(command)

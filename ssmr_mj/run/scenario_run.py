@@ -262,16 +262,21 @@ def run_scenario(
     return outcome
 
 
-def _notices_to_events(controller: Controller, plant: EventPlant) -> StepCallback:
-    """Returns a step callback that records what the controller detected as run events.
+def record_notices(controller: Controller, plant: EventPlant, t_s: float) -> None:
+    """Records what the controller detected since the last call as run events at ``t_s``.
 
     The one place notices are collected: they join the faults' own records (the run's events,
     its log's /events through ``plant.on_event``, and ``event_metrics``).
     """
+    for message in controller.notices():
+        plant.record(t_s, f"controller: {message}")
+
+
+def _notices_to_events(controller: Controller, plant: EventPlant) -> StepCallback:
+    """Returns a step callback that calls ``record_notices`` every period."""
 
     def collect(period: Period) -> None:
-        for message in controller.notices():
-            plant.record(period.t_s, f"controller: {message}")
+        record_notices(controller, plant, period.t_s)
 
     return collect
 
