@@ -100,6 +100,10 @@ class EventPlant:
 
     def step(self, motor_torque_nm: np.ndarray) -> Observation:
         """Shapes the command by the active events and advances one control period."""
+        if not self.events:
+            # Nothing to shape or start: the plant clips the command to the same limits
+            # (the Plant protocol), so handing it over directly gives the same numbers.
+            return self.plant.step(motor_torque_nm)
         command = MotorCommand(
             np.array(motor_torque_nm, dtype=float), np.full(4, self.robot.motor_torque_limit_nm)
         )
@@ -113,6 +117,8 @@ class EventPlant:
     # --- sensor faults ---------------------------------------------------------------------
     def sensor_view(self, obs: Observation) -> Observation:
         """Returns ``obs`` as the controller's sensors report it under the active events."""
+        if not self.events:
+            return obs  # no event can corrupt it, now or later
         context = SensorContext(self._last_view, self._rng, self.robot.drive_ratio)
         view = obs
         for event in self.active():
