@@ -16,7 +16,10 @@ LOCK_VENV := .venv-lock
 # (--no-deps) and builds with the locked setuptools (--no-build-isolation). Its bytecode is
 # compiled here: with PYTHONDONTWRITEBYTECODE set (as on these machines) every process would
 # otherwise compile ~160 modules again, 0.2-0.35 s of each `ssmr` start (docs/performance.md).
-$(STAMP): pyproject.toml $(LOCK)
+# The compiled kernels (setup.py) are built by the editable install: a changed C source
+# rebuilds them. `make` builds them only if a C compiler is found; else the Python loops run.
+NATIVE_SOURCES := $(wildcard ssmr_mj/*/*.c controllers/*.c)
+$(STAMP): pyproject.toml setup.py $(LOCK) $(NATIVE_SOURCES)
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --require-virtualenv -r $(LOCK)
 	$(PY) -m pip install --quiet --require-virtualenv --no-deps --no-build-isolation -e .
@@ -76,3 +79,4 @@ docs: $(STAMP)
 
 clean:
 	rm -rf $(VENV) $(LOCK_VENV) build dist *.egg-info
+	rm -f ssmr_mj/*/*.so controllers/*.so

@@ -35,6 +35,11 @@ from ssmr_mj.controllers.tyre import inverse_slip
 from ssmr_mj.errors import ConfigError
 from ssmr_mj.robot.params import CHI, GRAVITY_MPS2, SIGMA, RobotParams
 
+try:  # built by `pip install` when a C compiler is there (setup.py); else the Python solve
+    from ssmr_mj.controllers import _allocation_native as native
+except ImportError:  # pragma: no cover - a machine without a compiler
+    native = None
+
 
 @dataclass(frozen=True)
 class AllocationSettings:
@@ -252,7 +257,41 @@ class ControlAllocation:
         s_y: list[float],
         norm: list[float],
     ) -> float:
+        """Returns q with the wheel forces, slips and lateral forces of it in the attributes.
+
+        ``_allocation_native.solve_q`` is this method with ``_wheel_forces``, ``_yaw`` and
+        ``inverse_slip`` compiled, operation for operation (the same numbers, bit for bit,
+        about 10x faster); the Python code runs where it could not be built
+        (``tests/plants/test_native_kernels.py`` checks the two agree).
+        """
         st = self.settings
+        if native is not None:
+            q, iterations, self.lateral_moment_nm = native.solve_q(
+                v1,
+                u_phi,
+                q_max,
+                alpha,
+                bound,
+                s_y,
+                norm,
+                self.force_n,
+                self.slip_mps,
+                self.lateral_force_n,
+                self._dfy,
+                self._dfdq,
+                self.lateral_moment_nm,
+                self._half_b,
+                self._half_l,
+                st.slip_speed_constant_spm,
+                st.slip_tolerance_mps,
+                st.slip_max_iterations,
+                st.compensate_lateral_friction,
+                st.yaw_tolerance_nm,
+                st.max_iterations,
+            )
+            if iterations:
+                self.iterations = iterations
+            return q
         lo, hi = -q_max, q_max
         g_lo = g_hi = None
         # warm start: the previous lateral moment is the best guess of this one

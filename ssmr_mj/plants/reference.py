@@ -41,6 +41,11 @@ from ssmr_mj.plants.base import Capability, InitialState, unsupported
 from ssmr_mj.plants.observation import Observation, from_flat
 from ssmr_mj.robot.params import CHI, GRAVITY_MPS2, SIGMA, RobotParams
 
+try:  # built by `pip install` when a C compiler is there (setup.py); else the Python loop
+    from ssmr_mj.plants import _reference_native as native
+except ImportError:  # pragma: no cover - a machine without a compiler
+    native = None
+
 MAX_PHYSICS_TIMESTEP_S = 5.0e-4
 """Largest allowed physics step, s: S_f's linear zone is ~0.01 m/s wide (docs/model.md §4)."""
 
@@ -127,6 +132,7 @@ class ReferencePlant:
         self._A_f = rb.shaft_friction_nm
         self._tau_max = rb.motor_torque_limit_nm
         self._xi = tuple(c * self._half_l for c in CHI)
+        self._side = tuple(sig * self._half_b for sig in SIGMA)
         self._static_load_n = self._m * GRAVITY_MPS2 / 4
         self._t = 0.0
         self._state = [0.0] * 14
@@ -316,8 +322,14 @@ class ReferencePlant:
         Each step is ``_rates`` followed by the semi-implicit update, with the same
         floating-point operations in the same order (the same numbers, bit for bit), the
         constants of the period hoisted and the state in local variables instead of list
-        slots: about 3x faster than a call of ``_rates`` per step.
+        slots: about 3x faster than a call of ``_rates`` per step. The compiled
+        ``_reference_native.euler_period`` runs this very loop, operation for operation,
+        another 10x faster; this Python loop is used where it could not be built
+        (``tests/plants/test_native_kernels.py`` checks the two give the same numbers).
         """
+        if native is not None:
+            self._acc = self._native_period(h, wheel_torque)
+            return
         st = self._state
         x, y, phi, vx, vy, w = st[0:6]
         th = st[6:10]
@@ -378,6 +390,37 @@ class ReferencePlant:
         tf = self.tyre_force_n
         tf[:, 0] = fx_last
         tf[:, 1] = fy_last
+
+    def _native_period(self, h: float, wheel_torque: list[float]) -> tuple[float, float]:
+        """Runs the period in ``_reference_native``; returns the last step's (a_x, a_y)."""
+        a_x, a_y, self._loads = native.euler_period(
+            self._state,
+            wheel_torque,
+            self._loads,
+            self.tyre_friction,
+            self.wheel_bias_nm,
+            self._xi,
+            self._side,
+            self._held_disturbance,
+            self._acc,
+            self.tyre_force_n,
+            h,
+            self._n_sub,
+            self._r,
+            self.slip_speed_constant_spm,
+            self.shaft_speed_scale_radps,
+            self._m,
+            self._J,
+            self._J_eq,
+            self._c_eq,
+            self._A_f * TWO_OVER_PI,
+            self.load_transfer,
+            self.cg_height_m,
+            self._half_l,
+            self._half_b,
+            self._static_load_n,
+        )
+        return a_x, a_y
 
     def _deriv(self, st: list[float], wheel_torque: list[float]) -> list[float]:
         vxd, vyd, wd, thdd, a_x, a_y = self._rates(st[3], st[4], st[5], st[10:14], wheel_torque)

@@ -1,0 +1,309 @@
+/* The control allocation's q solve in C: ControlAllocation._solve_q with _wheel_forces, _yaw and
+ * tyre.inverse_slip, operation for operation.
+ *
+ * Each expression is the Python one with the same floating-point operations in the same order
+ * (left to right, as Python evaluates them), built with -ffp-contract=off (no fused
+ * multiply-add), calling the same libm functions (atan, tan, sqrt) as Python's math module, and
+ * with Python's min/max/abs/copysign semantics (NaN included): the numbers are the Python
+ * code's, bit for bit (tests/plants/test_native_kernels.py runs both). Where Python would raise
+ * (|f| >= 1 in inverse_slip, a division by zero) this raises the same exception.
+ *
+ * inverse_slip(f, s_y, k_s, guess, tol_mps, max_iter) -> (s_x, F_y / (f_k N), dF_y/dF_x)
+ * solve_q(v1, u_phi, q_max, alpha, bound, s_y, norm, force, slip, lateral, dfy, dfdq,
+ *         lateral_moment, half_b, half_l, k_s, slip_tol, slip_max_iter, compensate,
+ *         yaw_tol, max_iter) -> (q, iterations, lateral_moment)
+ *     force, slip, lateral, dfy, dfdq (lists of 4) are updated in place as the Python methods
+ *     update ControlAllocation's lists; slip is also the warm start.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+
+static const double PI = 3.141592653589793;
+static const double TWO_OVER_PI = 2.0 / 3.141592653589793;
+static const double SIGMA[4] = {-1.0, 1.0, -1.0, 1.0};
+static const double CHI[4] = {1.0, 1.0, -1.0, -1.0};
+
+/* Python's min(a, b): a unless b < a; max(a, b): a unless b > a. */
+static inline double py_min(double a, double b) { return b < a ? b : a; }
+static inline double py_max(double a, double b) { return b > a ? b : a; }
+
+static int zero_division(void) {
+    PyErr_SetString(PyExc_ZeroDivisionError, "float division by zero");
+    return -1;
+}
+
+/* tyre.inverse_slip; has_guess 0 is guess=None. Returns 0, or -1 with an exception set. */
+static int inverse_slip_c(double f, double s_y, double k_s, int has_guess, double guess,
+                          double tol_mps, long max_iter, double out[3]) {
+    double sign = f >= 0.0 ? 1.0 : -1.0;
+    double fa = fabs(f);
+    if (fa >= 1.0) {
+        char *text = PyOS_double_to_string(f, 'r', 0, Py_DTSF_ADD_DOT_0, NULL);
+        if (text == NULL) return -1;
+        PyErr_Format(PyExc_ValueError, "inverse_slip: |f| must be < 1, got %s", text);
+        PyMem_Free(text);
+        return -1;
+    }
+    double s_y2 = s_y * s_y;
+    double k2 = k_s * k_s;
+    double lower = tan(0.5 * PI * fa) / k_s;
+    double x = lower;
+    if (has_guess && sign * guess > lower) x = sign * guess;
+    double g = 0.0, dsf = 0.0, a = 0.0;
+    for (long it = 0; it < max_iter; it++) {
+        double a2 = x * x + s_y2;
+        a = sqrt(a2);
+        double x_new;
+        if (a < 1e-12) {
+            g = dsf = TWO_OVER_PI * k_s;
+            x_new = fa / g;
+        } else {
+            g = TWO_OVER_PI * atan(k_s * a) / a;
+            dsf = TWO_OVER_PI * k_s / (1.0 + k2 * a2);
+            double den = dsf * x * x + g * s_y2;
+            if (den == 0.0) return zero_division();
+            x_new = x - (g * x - fa) * a2 / den;
+        }
+        if (x_new < lower) x_new = lower;
+        if (fabs(x_new - x) < tol_mps) break;
+        x = x_new;
+    }
+    double dfy_dfx;
+    if (a > 1e-12) {
+        double dg = (dsf - g) / a;
+        double den = a * g + dg * x * x;
+        if (den == 0.0) return zero_division();
+        dfy_dfx = dg * x * s_y / den;
+    } else {
+        dfy_dfx = 0.0;
+    }
+    out[0] = sign * x;
+    out[1] = g * s_y;
+    out[2] = sign * dfy_dfx;
+    return 0;
+}
+
+typedef struct {
+    double alpha[4], bound[4], s_y[4], norm[4];
+    double force[4], slip[4], lateral[4], dfy[4], dfdq[4];
+    double lateral_moment, half_b, half_l, k_s, slip_tol, yaw_tol;
+    long slip_max_iter, max_iter;
+    int compensate;
+} Allocation;
+
+/* ControlAllocation._wheel_forces */
+static void wheel_forces(Allocation *al, double v1, double q) {
+    const int fronts[2] = {0, 1}, rears[2] = {2, 3};
+    const double sides[2] = {v1 / 2 - q, v1 / 2 + q}, sigs[2] = {-1.0, 1.0};
+    for (int k = 0; k < 2; k++) {
+        int front = fronts[k], rear = rears[k];
+        double side = sides[k], sig = sigs[k];
+        double ff = al->alpha[front] * side, fr = al->alpha[rear] * side;
+        double df = sig * al->alpha[front], dr = sig * al->alpha[rear];
+        double bf = al->bound[front], br = al->bound[rear];
+        if (fabs(ff) > bf) {
+            fr += ff - copysign(bf, ff);
+            ff = copysign(bf, ff);
+            df = 0.0;
+            dr = sig;
+        }
+        if (fabs(fr) > br) {
+            double excess = fr - copysign(br, fr);
+            fr = copysign(br, fr);
+            dr = 0.0;
+            if (fabs(ff) < bf) {
+                ff = py_max(-bf, py_min(bf, ff + excess));
+                df = fabs(ff) < bf ? sig : 0.0;
+            }
+        }
+        al->force[front] = ff;
+        al->force[rear] = fr;
+        al->dfdq[front] = df;
+        al->dfdq[rear] = dr;
+    }
+}
+
+/* ControlAllocation._yaw: the yaw moment and its derivative in q. */
+static int yaw(Allocation *al, double *moment_out, double *deriv_out) {
+    double hb = al->half_b, hl = al->half_l;
+    double moment = 0.0, deriv = 0.0, lat = 0.0;
+    for (int i = 0; i < 4; i++) {
+        double f = al->force[i] / al->norm[i];
+        if (al->norm[i] == 0.0) return zero_division();
+        double out[3];
+        if (inverse_slip_c(f, al->s_y[i], al->k_s, 1, al->slip[i], al->slip_tol,
+                           al->slip_max_iter, out))
+            return -1;
+        al->slip[i] = out[0];
+        al->lateral[i] = out[1] * al->norm[i];
+        al->dfy[i] = out[2];
+        if (al->compensate) {
+            lat += CHI[i] * hl * al->lateral[i];
+            deriv += al->dfdq[i] * (SIGMA[i] * hb + CHI[i] * hl * out[2]);
+        } else {
+            deriv += al->dfdq[i] * SIGMA[i] * hb;
+        }
+        moment += SIGMA[i] * hb * al->force[i];
+    }
+    al->lateral_moment = lat;
+    *moment_out = moment + lat;
+    *deriv_out = deriv;
+    return 0;
+}
+
+/* ControlAllocation._solve_q; *iterations is the last step's number (0: none ran). */
+static int solve_q(Allocation *al, double v1, double u_phi, double q_max, double *q_out,
+                   long *iterations) {
+    double lo = -q_max, hi = q_max;
+    int have_lo = 0, have_hi = 0;
+    double q = py_min(py_max((u_phi - al->lateral_moment) / (2 * al->half_b), lo), hi);
+    double best_q = q, best_g = INFINITY;
+    *iterations = 0;
+    for (long it = 1; it < al->max_iter + 1; it++) {
+        *iterations = it;
+        wheel_forces(al, v1, q);
+        double yaw_moment, deriv;
+        if (yaw(al, &yaw_moment, &deriv)) return -1;
+        double g = yaw_moment - u_phi;
+        if (fabs(g) < fabs(best_g)) {
+            best_q = q;
+            best_g = g;
+        }
+        if (fabs(g) < al->yaw_tol) {
+            *q_out = q;
+            return 0;
+        }
+        if (g < 0) {
+            lo = q;
+            have_lo = 1;
+        } else {
+            hi = q;
+            have_hi = 1;
+        }
+        double q_new = deriv > 1e-9 ? q - g / deriv : NAN;
+        if (!(lo < q_new && q_new < hi)) {
+            if (!have_lo && lo == -q_max && q != lo)
+                q_new = lo;
+            else if (!have_hi && hi == q_max && q != hi)
+                q_new = hi;
+            else
+                q_new = 0.5 * (lo + hi);
+        }
+        if (hi - lo < 1e-9) break;
+        q = q_new;
+    }
+    if (best_q != q) {
+        wheel_forces(al, v1, best_q);
+        double yaw_moment, deriv;
+        if (yaw(al, &yaw_moment, &deriv)) return -1;
+    }
+    *q_out = best_q;
+    return 0;
+}
+
+static int read_doubles(PyObject *obj, double *out, const char *name) {
+    PyObject *seq = PySequence_Fast(obj, name);
+    if (seq == NULL) return -1;
+    if (PySequence_Fast_GET_SIZE(seq) != 4) {
+        PyErr_Format(PyExc_ValueError, "%s: need 4 values", name);
+        Py_DECREF(seq);
+        return -1;
+    }
+    PyObject **items = PySequence_Fast_ITEMS(seq);
+    for (int i = 0; i < 4; i++) {
+        out[i] = PyFloat_AsDouble(items[i]);
+        if (out[i] == -1.0 && PyErr_Occurred()) {
+            Py_DECREF(seq);
+            return -1;
+        }
+    }
+    Py_DECREF(seq);
+    return 0;
+}
+
+static int get_double(PyObject *obj, double *out) {
+    *out = PyFloat_AsDouble(obj);
+    return (*out == -1.0 && PyErr_Occurred()) ? -1 : 0;
+}
+
+static int write_list(PyObject *list, const double *values) {
+    if (!PyList_Check(list) || PyList_GET_SIZE(list) != 4) {
+        PyErr_SetString(PyExc_TypeError, "solve_q: the output lists must be lists of 4");
+        return -1;
+    }
+    for (Py_ssize_t i = 0; i < 4; i++) {
+        PyObject *v = PyFloat_FromDouble(values[i]);
+        if (v == NULL || PyList_SetItem(list, i, v) < 0) return -1;
+    }
+    return 0;
+}
+
+static PyObject *py_solve_q(PyObject *module, PyObject *const *args, Py_ssize_t nargs) {
+    (void)module;
+    if (nargs != 21) {
+        PyErr_Format(PyExc_TypeError, "solve_q: need 21 arguments, got %zd", nargs);
+        return NULL;
+    }
+    Allocation al;
+    double v1, u_phi, q_max;
+    if (get_double(args[0], &v1) || get_double(args[1], &u_phi) || get_double(args[2], &q_max)
+        || read_doubles(args[3], al.alpha, "alpha") || read_doubles(args[4], al.bound, "bound")
+        || read_doubles(args[5], al.s_y, "s_y") || read_doubles(args[6], al.norm, "norm")
+        || read_doubles(args[7], al.force, "force") || read_doubles(args[8], al.slip, "slip")
+        || read_doubles(args[9], al.lateral, "lateral") || read_doubles(args[10], al.dfy, "dfy")
+        || read_doubles(args[11], al.dfdq, "dfdq") || get_double(args[12], &al.lateral_moment)
+        || get_double(args[13], &al.half_b) || get_double(args[14], &al.half_l)
+        || get_double(args[15], &al.k_s) || get_double(args[16], &al.slip_tol))
+        return NULL;
+    al.slip_max_iter = PyLong_AsLong(args[17]);
+    if (al.slip_max_iter == -1 && PyErr_Occurred()) return NULL;
+    al.compensate = PyObject_IsTrue(args[18]);
+    if (al.compensate < 0 || get_double(args[19], &al.yaw_tol)) return NULL;
+    al.max_iter = PyLong_AsLong(args[20]);
+    if (al.max_iter == -1 && PyErr_Occurred()) return NULL;
+    double q;
+    long iterations;
+    int failed = solve_q(&al, v1, u_phi, q_max, &q, &iterations);
+    /* the lists hold what the Python methods had written when they stopped (raised or not) */
+    if (write_list(args[7], al.force) || write_list(args[8], al.slip)
+        || write_list(args[9], al.lateral) || write_list(args[10], al.dfy)
+        || write_list(args[11], al.dfdq))
+        return NULL;
+    if (failed) return NULL;
+    return Py_BuildValue("(dld)", q, iterations, al.lateral_moment);
+}
+
+static PyObject *py_inverse_slip(PyObject *module, PyObject *const *args, Py_ssize_t nargs) {
+    (void)module;
+    if (nargs != 6) {
+        PyErr_Format(PyExc_TypeError, "inverse_slip: need 6 arguments, got %zd", nargs);
+        return NULL;
+    }
+    double f, s_y, k_s, guess = 0.0, tol;
+    int has_guess = args[3] != Py_None;
+    if (get_double(args[0], &f) || get_double(args[1], &s_y) || get_double(args[2], &k_s)
+        || (has_guess && get_double(args[3], &guess)) || get_double(args[4], &tol))
+        return NULL;
+    long max_iter = PyLong_AsLong(args[5]);
+    if (max_iter == -1 && PyErr_Occurred()) return NULL;
+    double out[3];
+    if (inverse_slip_c(f, s_y, k_s, has_guess, guess, tol, max_iter, out)) return NULL;
+    return Py_BuildValue("(ddd)", out[0], out[1], out[2]);
+}
+
+static PyMethodDef methods[] = {
+    {"solve_q", (PyCFunction)(void (*)(void))py_solve_q, METH_FASTCALL,
+     "ControlAllocation._solve_q, compiled (see the source)."},
+    {"inverse_slip", (PyCFunction)(void (*)(void))py_inverse_slip, METH_FASTCALL,
+     "tyre.inverse_slip, compiled (see the source)."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module_def = {
+    PyModuleDef_HEAD_INIT, "_allocation_native",
+    "The control allocation's q solve, compiled (ssmr_mj.controllers.allocation).", -1, methods,
+    NULL, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC PyInit__allocation_native(void) { return PyModule_Create(&module_def); }

@@ -1,0 +1,197 @@
+"""The compiled kernels (setup.py) give the Python code's numbers, bit for bit.
+
+``ssmr_mj.plants._reference_native`` runs the reference plant's control period and
+``ssmr_mj.controllers._allocation_native`` the allocation's q solve; each module falls back
+to its Python code when the kernel could not be built. Both paths must give the same bytes:
+on real closed-loop runs (both plants) and on random inputs, saturated ones included.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import shutil
+import sysconfig
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from ssmr_mj.controllers import allocation, tyre
+from ssmr_mj.controllers.allocation import AllocationSettings, ControlAllocation
+from ssmr_mj.plants import reference
+from ssmr_mj.plants.reference import ReferencePlant
+from ssmr_mj.robot.params import GRAVITY_MPS2, RobotParams
+from ssmr_mj.run.registry import create_controller
+from ssmr_mj.run.runner import run_closed_loop
+from ssmr_mj.task.trajectories import make_trajectory
+
+ROBOT = RobotParams()
+N0 = ROBOT.total_mass_kg * GRAVITY_MPS2 / 4
+
+
+def _compiler_present() -> bool:
+    compiler = (sysconfig.get_config_var("CC") or "cc").split()[0]
+    return shutil.which(compiler) is not None
+
+
+@pytest.mark.skipif(not _compiler_present(), reason="no C compiler: the Python code runs")
+def test_the_kernels_are_built_where_a_compiler_is():
+    # `make` (pip install -e .) builds them; a silent fallback would be 10x slower.
+    assert reference.native is not None, "ssmr_mj/plants/_reference_native.c did not build"
+    assert allocation.native is not None, "controllers/_allocation_native.c did not build"
+
+
+needs_kernels = pytest.mark.skipif(
+    reference.native is None or allocation.native is None, reason="kernels not built"
+)
+
+
+@contextlib.contextmanager
+def python_code():
+    """Runs the block on the Python loops (the fallback of a machine without a compiler)."""
+    saved = reference.native, allocation.native
+    reference.native = allocation.native = None
+    try:
+        yield
+    finally:
+        reference.native, allocation.native = saved
+
+
+def _series_bytes(result, extra) -> dict[str, bytes]:
+    out = {name: np.asarray(v).tobytes() for name, v in result.series.items()}
+    out["tyre_force_n"] = np.array(extra).tobytes()
+    return out
+
+
+def _reference_run(**plant_settings) -> dict[str, bytes]:
+    plant = ReferencePlant(**plant_settings)
+    forces = []
+    result = run_closed_loop(
+        plant,
+        create_controller("coordinated_arc"),
+        make_trajectory("s"),
+        duration_s=4.0,
+        on_step=lambda period: forces.append(plant.tyre_force_n.copy()),
+    )
+    return _series_bytes(result, forces)
+
+
+@needs_kernels
+@pytest.mark.parametrize(
+    "plant_settings",
+    [
+        {},
+        {
+            "load_transfer": True,
+            "disturbance": (3.0, -2.0, 0.5),
+            "wheel_bias_nm": (0.05, -0.02, 0.0, 0.1),
+            "tyre_friction": (0.6, 0.55, 0.65, 0.5),
+        },
+    ],
+    ids=["default", "load-transfer-disturbed"],
+)
+def test_reference_runs_are_bit_identical_to_the_python_code(plant_settings):
+    native = _reference_run(**plant_settings)
+    with python_code():
+        python = _reference_run(**plant_settings)
+    assert native.keys() == python.keys()
+    assert [k for k in native if native[k] != python[k]] == []
+    assert len(native["t_s"]) == 8 * 400  # 400 periods of float64: the run completed
+
+
+@needs_kernels
+def test_a_mujoco_run_is_bit_identical_to_the_python_allocation():
+    from ssmr_mj.plants.mujoco import Simulation
+
+    def run() -> dict[str, bytes]:
+        result = run_closed_loop(
+            Simulation(terrain="flat"),
+            create_controller("coordinated_arc"),
+            make_trajectory("figure8"),
+            duration_s=1.5,
+        )
+        return _series_bytes(result, [])
+
+    native = run()
+    with python_code():
+        python = run()
+    assert [k for k in native if native[k] != python[k]] == []
+
+
+finite = st.floats(-3.0, 3.0, allow_nan=False)
+
+
+@needs_kernels
+@settings(max_examples=300, deadline=None)
+@given(
+    st.floats(-0.999, 0.999),
+    finite,
+    st.sampled_from([90.0, 20.0, 200.0]),
+    st.one_of(st.none(), finite),
+    st.sampled_from([1e-5, 1e-9]),
+    st.integers(0, 20),
+)
+def test_inverse_slip_is_the_python_function(f, s_y, k_s, guess, tol, max_iter):
+    expected = tyre.inverse_slip(f, s_y, k_s, guess, tol, max_iter)
+    got = allocation.native.inverse_slip(f, s_y, k_s, guess, tol, max_iter)
+    assert np.array(got).tobytes() == np.array(expected).tobytes()
+
+
+@needs_kernels
+def test_inverse_slip_rejects_a_force_beyond_friction_like_the_python_function():
+    with pytest.raises(ValueError) as python:
+        tyre.inverse_slip(1.25, 0.0, 90.0)
+    with pytest.raises(ValueError) as native:
+        allocation.native.inverse_slip(1.25, 0.0, 90.0, None, 1e-6, 20)
+    assert str(native.value) == str(python.value)
+
+
+STATE_NAMES = (
+    "force_n",
+    "slip_mps",
+    "lateral_force_n",
+    "bound_n",
+    "wheel_saturated",
+    "force_clipped",
+    "yaw_saturated",
+    "yaw_residual_nm",
+    "lateral_moment_nm",
+    "iterations",
+    "_q",
+    "_dfy",
+    "_dfdq",
+)
+
+
+@needs_kernels
+@settings(max_examples=150, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.floats(-400, 400),  # u_x: beyond what the wheels carry, to clip
+            st.floats(-120, 120),  # u_phi: beyond the yaw moment they give, to saturate
+            st.floats(-0.5, 0.5),  # v_y
+            st.floats(-3, 3),  # omega
+            st.lists(st.floats(0.05 * N0, 2.5 * N0), min_size=4, max_size=4),
+        ),
+        min_size=1,
+        max_size=6,
+    ),
+    st.booleans(),
+    st.lists(st.booleans(), min_size=4, max_size=4),
+)
+def test_allocate_is_the_python_solve_on_random_demands(demands, compensate, available):
+    config = AllocationSettings(compensate_lateral_friction=compensate)
+    pair = [ControlAllocation(config, ROBOT), ControlAllocation(config, ROBOT)]
+    for al in pair:
+        al.available = available
+    for u_x, u_phi, v_y, omega, loads in demands:
+        pair[0].allocate(u_x, u_phi, 0.0, v_y, omega, loads)
+        with python_code():
+            pair[1].allocate(u_x, u_phi, 0.0, v_y, omega, loads)
+        for name in STATE_NAMES:
+            native, python = (np.array(getattr(al, name), dtype=float) for al in pair)
+            assert native.tobytes() == python.tobytes(), name
+    assert all(math.isfinite(f) for f in pair[0].force_n)
