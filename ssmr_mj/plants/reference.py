@@ -450,6 +450,10 @@ class ReferencePlant:
         ]
 
     def _check_finite(self) -> None:
+        # A sum is finite only if every term is (inf and NaN propagate): one sum a period,
+        # the term-by-term test only when it is not (a finite sum beyond 1e308 overflows).
+        if math.isfinite(sum(self._state)):
+            return
         if not all(math.isfinite(v) for v in self._state):
             raise PhysicsError(self._t, "non-finite state in the reference plant")
 
