@@ -116,14 +116,10 @@ def path_metrics(
     offsets = np.arange(-_COARSE_STRIDE, _COARSE_STRIDE)
     dist = np.empty(len(tracked))
     covered = np.zeros(n_seg, bool)
+    grid = _VertexGrid(coarse_x, coarse_y, float(np.max(steps_between(coarse))))
     for lo in range(0, len(tracked), 1024):  # chunks: memory stays (1024 x coarse vertices)
         p = tracked[lo : lo + 1024]
-        # np.sum(np.square(p[:, None, :] - coarse), axis=2), bit for bit, without numpy's
-        # slow reduction over an axis of two (3x the whole path_metrics on a long run)
-        dx = p[:, 0, None] - coarse_x[None, :]
-        dy = p[:, 1, None] - coarse_y[None, :]
-        d2 = dx * dx + dy * dy
-        near = np.argmin(d2, axis=1) * _COARSE_STRIDE
+        near = grid.nearest(p) * _COARSE_STRIDE
         cand = np.clip(near[:, None] + offsets[None, :], 0, n_seg - 1)  # (m, 2 stride)
         rel = p[:, None, :] - a[cand]
         u = np.clip(np.sum(rel * seg[cand], axis=2) / seg2[cand], 0.0, 1.0)
@@ -132,6 +128,78 @@ def path_metrics(
         covered[cand[d <= tolerance_m]] = True
     seg_len = np.sqrt(seg2)
     return dist, float(np.sum(seg_len[covered]) / np.sum(seg_len))
+
+
+def steps_between(points: np.ndarray) -> np.ndarray:
+    """Returns the distances between consecutive points (k, 2) -> (k - 1,), m."""
+    return np.linalg.norm(np.diff(points, axis=0), axis=1) if len(points) > 1 else np.zeros(1)
+
+
+def _squared_distances(p: np.ndarray, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """Returns |p_i - v_j|^2 (m, j) for points p (m, 2) and vertices (xs, ys).
+
+    This is np.sum(np.square(p[:, None, :] - v), axis=2) bit for bit, without numpy's slow
+    reduction over an axis of two (3x the whole path_metrics on a long run).
+    """
+    dx = p[:, 0, None] - xs
+    dy = p[:, 1, None] - ys
+    return dx * dx + dy * dy
+
+
+class _VertexGrid:
+    """The nearest of many vertices to many points, exactly as a brute-force argmin finds it.
+
+    The vertices are binned in square cells of side ``cell_m``. A point whose nearest vertex
+    is within ``cell_m`` has it in its own cell or one of the eight around, so those few
+    candidates decide; the rare point farther from every vertex (a run far off its path)
+    falls back to all vertices. Ties go to the lowest index, as ``np.argmin`` gives them.
+    """
+
+    _MAX_CELLS = 1 << 22
+    """A path spread over more cells than this (km-long paths) searches every vertex."""
+
+    def __init__(self, xs: np.ndarray, ys: np.ndarray, cell_m: float) -> None:
+        self.xs, self.ys = xs, ys
+        self.cell = max(cell_m, 1e-9)
+        self.x0, self.y0 = float(np.min(xs)) - self.cell, float(np.min(ys)) - self.cell
+        ix, iy = self._cells(xs, ys)
+        self.nx, self.ny = int(np.max(ix)) + 2, int(np.max(iy)) + 2
+        self.table: np.ndarray | None = None
+        if self.nx * self.ny > self._MAX_CELLS:
+            return
+        key = ix * self.ny + iy
+        order = np.argsort(key, kind="stable")  # within a cell: ascending vertex index
+        counts = np.bincount(key, minlength=self.nx * self.ny)
+        first = np.cumsum(counts) - counts
+        rank = np.arange(len(key)) - first[key[order]]
+        table = np.full((self.nx * self.ny, int(np.max(counts))), len(xs), dtype=np.intp)
+        table[key[order], rank] = order
+        self.table = table
+
+    def _cells(self, xs: np.ndarray, ys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        ix = np.floor((xs - self.x0) / self.cell).astype(np.intp)
+        iy = np.floor((ys - self.y0) / self.cell).astype(np.intp)
+        return ix, iy
+
+    def nearest(self, p: np.ndarray) -> np.ndarray:
+        """Returns, for each point (m, 2), the index of its nearest vertex."""
+        if self.table is None:
+            return np.argmin(_squared_distances(p, self.xs, self.ys), axis=1)
+        ix, iy = self._cells(p[:, 0], p[:, 1])
+        inside = (ix >= 1) & (ix <= self.nx - 2) & (iy >= 1) & (iy <= self.ny - 2)
+        ix, iy = np.clip(ix, 1, self.nx - 2), np.clip(iy, 1, self.ny - 2)
+        keys = [(ix + di) * self.ny + (iy + dj) for di in (-1, 0, 1) for dj in (-1, 0, 1)]
+        cand = np.concatenate([self.table[k] for k in keys], axis=1)  # (m, 9 K), pad = len
+        xs, ys = np.r_[self.xs, np.inf], np.r_[self.ys, np.inf]
+        dx, dy = p[:, 0, None] - xs[cand], p[:, 1, None] - ys[cand]
+        d2 = dx * dx + dy * dy
+        best = np.min(d2, axis=1)
+        # the lowest index among the candidates at the smallest distance
+        idx = np.min(np.where(d2 == best[:, None], cand, len(self.xs)), axis=1)
+        far = ~(inside & (best <= self.cell * self.cell))
+        if np.any(far):
+            idx[far] = np.argmin(_squared_distances(p[far], self.xs, self.ys), axis=1)
+        return idx
 
 
 def _is_detection(message: str) -> bool:

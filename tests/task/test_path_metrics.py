@@ -50,3 +50,19 @@ def test_latency_runs_from_the_first_fault_to_the_first_detection_after_it():
     assert m["fault_detection_latency_s"] == pytest.approx(0.03, abs=1e-12)
     assert m["fault_detections"] == 2
     assert math.isnan(event_metrics([(1.0, "event: push")])["fault_detection_latency_s"])
+
+
+@pytest.mark.parametrize("offset_m", [0.0, 0.003, 0.04, 0.3, 5.0])
+def test_the_vertex_grid_finds_the_brute_force_nearest_vertex(offset_m):
+    from ssmr_mj.task.metrics import _squared_distances, _VertexGrid
+
+    rng = np.random.default_rng(3)
+    t = np.linspace(0.0, 2 * np.pi, 600)
+    # a figure-eight: the crossing puts several vertices in one cell
+    path = np.stack((2 * np.sin(t), np.sin(2 * t)), axis=1)
+    # a grid of its own points doubles every vertex: ties must go to the lower index
+    xs, ys = np.r_[path[:, 0], path[:, 0]], np.r_[path[:, 1], path[:, 1]]
+    grid = _VertexGrid(xs, ys, 0.03)
+    points = path[rng.integers(0, len(path), 2000)] + rng.normal(0, offset_m, (2000, 2))
+    brute = np.argmin(_squared_distances(points, xs, ys), axis=1)
+    assert np.array_equal(grid.nearest(points), brute)
