@@ -20,11 +20,14 @@ import contextlib
 import importlib.util
 import multiprocessing
 import os
+import signal
+import threading
 import time
 from collections.abc import Callable, Iterator
 from typing import Any
 
 from ssmr_mj.batch.lifeline import ProcessRef, guard_worker
+from ssmr_mj.batch.signals import TERMINATION_SIGNALS
 from ssmr_mj.errors import ConfigError
 
 BACKENDS = ("inline", "process", "ray")
@@ -63,6 +66,24 @@ class InlineExecutor(concurrent.futures.Executor):
         return future
 
 
+@contextlib.contextmanager
+def _signal_handlers_kept() -> Iterator[None]:
+    """Puts the termination signals' Python handlers back after the block (``ray.init``).
+
+    ``ray.init`` installs its own SIGTERM handler (``sys.exit(SIGTERM)``, and abseil's
+    failure handler below it), which would end an interrupted batch with status 15 and its
+    manifest still "running" instead of ``termination_signals``' clean stop.
+    """
+    main = threading.current_thread() is threading.main_thread()
+    kept = {s: signal.getsignal(s) for s in TERMINATION_SIGNALS} if main else {}
+    try:
+        yield
+    finally:
+        for signum, handler in kept.items():
+            if handler is not None:  # None: set from C before us, which Python cannot restore
+                signal.signal(signum, handler)
+
+
 class RayExecutor(concurrent.futures.Executor):
     """A ``concurrent.futures.Executor`` over Ray tasks (one CPU each, no retries).
 
@@ -89,10 +110,12 @@ class RayExecutor(concurrent.futures.Executor):
             options: dict[str, Any] = {"log_to_driver": False, "configure_logging": False}
             if address is None:
                 options.update(num_cpus=workers, include_dashboard=False)
-            try:
-                ray.init(address=address, **options)
-            except (ConnectionError, RuntimeError, ValueError) as error:
-                raise ConfigError(f"--address {address}: cannot connect to Ray ({error})") from None
+            with _signal_handlers_kept():
+                try:
+                    ray.init(address=address, **options)
+                except (ConnectionError, RuntimeError, ValueError) as error:
+                    message = f"--address {address}: cannot connect to Ray ({error})"
+                    raise ConfigError(message) from None
         self._remote: dict[Callable[..., Any], Any] = {}
         self._refs: list[Any] = []
         self._workers = workers

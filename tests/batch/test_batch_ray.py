@@ -178,3 +178,65 @@ def test_ray_cluster_gives_the_serial_and_process_results(tmp_path, ray_head):
     assert (tmp_path / "ray" / "results.csv").read_text() == table
     manifest = json.loads((tmp_path / "ray" / "manifest.json").read_text())
     assert manifest["backend"] == "ray" and manifest["address"] == address
+
+
+SLOW_BATCH = """
+[batch]
+name = "ray-interrupt"
+scenarios = ["s-flat"]
+controllers = ["kinematic_pid", "coordinated_arc"]
+
+[batch.set]
+plant = "mujoco"
+duration_s = 60.0
+
+[sweep]
+seed = [0, 1]
+"""
+
+
+def test_an_interrupted_ray_batch_stops_its_tasks_and_resumes(tmp_path, ray_head):
+    address, env, pid = ray_head
+    path = tmp_path / "slow.toml"
+    path.write_text(SLOW_BATCH)
+    out = tmp_path / "out"
+    argv = ["nsenter", f"--net=/proc/{pid}/ns/net", sys.executable, "-m", "ssmr_mj.cli"]
+    argv += ["batch", str(path), "--backend", "ray", "--address", address, "--out", str(out)]
+    driver = subprocess.Popen(
+        argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
+    )
+    try:
+        deadline = time.monotonic() + RAY_BATCH_TIMEOUT_S
+        # the runs are in flight once their logs are open (a 60 s MuJoCo run takes seconds)
+        while not list(out.rglob("*.mcap*")):
+            assert driver.poll() is None, driver.communicate()[1][-2000:]
+            assert time.monotonic() < deadline, "no run started"
+            time.sleep(0.2)
+        driver.send_signal(signal.SIGTERM)  # nsenter passes it on to the driver it execs
+        _, err = driver.communicate(timeout=RAY_BATCH_TIMEOUT_S)
+    finally:
+        if driver.poll() is None:
+            driver.kill()
+            driver.communicate()
+    assert driver.returncode == 130, err[-2000:]
+    assert err.strip().splitlines()[-1] == (
+        f"ssmr batch: interrupted by SIGTERM: {out / 'manifest.json'} says interrupted; "
+        "--resume continues the batch"
+    )
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["status"] == "interrupted" and manifest["backend"] == "ray"
+    assert not (out / "results.csv").exists()
+    # the cancelled tasks write nothing more: the folder stays as the driver left it
+    time.sleep(3.0)
+    assert json.loads((out / "manifest.json").read_text()) == manifest
+    result = subprocess.run(
+        [*argv, "--resume"],
+        capture_output=True,
+        text=True,
+        timeout=4 * RAY_BATCH_TIMEOUT_S,
+        env=env,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.startswith("batch ray-interrupt: 4 runs (4 completed)"), result.stdout
+    assert json.loads((out / "manifest.json").read_text())["status"] == "finished"
+    assert not list(out.rglob("*.part"))
