@@ -11,8 +11,8 @@ Per control period (docs/logging.md has the schemas and units):
 
 | topic | every | precision | what |
 |---|---|---|---|
-| ``/command`` | period | exact | the controller's torques (``--verify`` replays them) |
-| ``/replay`` | period | exact (float64 bytes) | the series the metrics need (``REPLAY_FIELDS``) |
+| ``/replay`` | period | exact (float64 bytes) | the record row (metrics, ``--verify``'s commands) |
+| ``/command`` | ``plot_every`` | exact | the torques, for plotting (and any non-finite one) |
 | ``/tf`` | ``plot_every`` | exact | world -> chassis -> arms -> wheels |
 | ``/robot`` | once | exact | the robot's geoms on those frames (``robot_scene``) |
 | ``/pose``, ``/reference_pose`` | ``plot_every`` | exact | robot and reference poses |
@@ -602,10 +602,14 @@ class RunRecorder:
         put = log.log_encoded
         if self._get_state is not None and k % self.state_every == 0:
             log.log_state(t_ns, self._get_state())
-        put("/command", t_ns, *self._command.encode((period.command,)))
         row = period.row if period.row.dtype == _F8LE else period.row.astype(_F8LE)
         put("/replay", t_ns, b'{"f64le_base64":"' + base64.b64encode(row.data) + b'"}')
-        if k % self.plot_every:
+        plot = k % self.plot_every == 0
+        if plot or not math.isfinite(sum(period.command.tolist())):
+            # a plotting copy (the exact command of every period is /replay's), and every
+            # non-finite command, so that its warning event is never thinned away
+            put("/command", t_ns, *self._command.encode((period.command,)))
+        if not plot:
             return
         obs = period.obs
         p, v, a = period.reference

@@ -11,7 +11,7 @@
 
 The arrays come from ``/replay``, which ``ssmr_mj.log.run`` writes bit-exact every control
 period (the record of ``ssmr_mj.task.record.PERIOD_RECORD``), so they equal the arrays the run
-itself scored; ``/command`` (also exact) is what ``--verify`` replays.
+itself scored, and hold the commands ``--verify`` replays.
 """
 
 from __future__ import annotations

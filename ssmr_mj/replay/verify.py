@@ -5,7 +5,8 @@ as its ``scenario.toml`` attachment and the scenario's ``run_id`` in its ``run``
 :func:`verify_run` parses that scenario, checks that it reads back to the logged id, and runs
 it again through ``ssmr_mj.run.scenario_run.run_scenario``: the same plant, terrain, events and
 faults, built by the same code, with one change: the controller is :class:`ReplayedCommands`,
-which returns each period's logged ``/command`` instead of computing one. Events and
+which returns each period's logged command (the ``/replay`` row's ``motor_torque_cmd_nm``,
+bit for bit) instead of computing one. Events and
 drivetrain faults therefore act on the re-run as they did on the logged run; sensor faults
 only corrupt what a controller sees, so with replayed commands they change nothing.
 
@@ -178,7 +179,7 @@ class LogEnded(Exception):
     """
 
     def __init__(self, t_s: float) -> None:
-        super().__init__(f"no logged /command at t = {t_s:.3f} s")
+        super().__init__(f"no logged command at t = {t_s:.3f} s")
         self.t_s = t_s
 
 
@@ -186,7 +187,7 @@ class ReplayedCommands(Controller):
     """A controller that returns the logged command of each period instead of computing one.
 
     The period starting at time t gets the command logged at ``round(t * 1e9)`` ns (the log
-    time of ``/command``). A period the log has none for raises :class:`LogEnded`.
+    time of its ``/replay`` row). A period the log has none for raises :class:`LogEnded`.
 
     Attributes:
         commands: log time, ns -> (4,) logged command, N m.
@@ -195,7 +196,7 @@ class ReplayedCommands(Controller):
     """
 
     name = "replayed_commands"
-    description = "returns the logged /command of each period (ssmr replay --verify)"
+    description = "returns the logged command of each period (ssmr replay --verify)"
 
     def __init__(self, commands: dict[int, np.ndarray]) -> None:
         """Takes the commands by log time, ns."""
@@ -234,21 +235,19 @@ class _Logged:
 
 
 def _read_logged(run: RunData) -> _Logged:
-    """Reads ``/command``, ``/state``, the ``/replay`` plant values and ``model.mjb``.
+    """Reads the ``/replay`` commands and plant values, ``/state`` and ``model.mjb``.
 
     Raises:
-        ConfigError: no ``/command`` at all, or a ``/state`` of another kind.
+        ConfigError: no ``/replay`` row at all, or a ``/state`` of another kind.
     """
     import mujoco
 
-    read = read_topics(run.path, ["/state", "/command"]).topics
-    logged_commands = read.get("/command")
-    if logged_commands is None or not logged_commands.messages:
-        raise ConfigError(f"{run.path}: no /command messages: nothing to re-run")
-    commands = {
-        int(t_ns): np.array([np.nan if x is None else x for x in m["motor_torque_cmd_nm"]], float)
-        for t_ns, m in zip(logged_commands.t_ns.tolist(), logged_commands.messages, strict=True)
-    }
+    read = read_topics(run.path, ["/state"]).topics
+    row_ns = np.round(run.t_s * 1e9).astype(np.int64).tolist()
+    if not row_ns:
+        raise ConfigError(f"{run.path}: no /replay rows: nothing to re-run")
+    # every period's command, bit for bit, as the record row holds it
+    commands = dict(zip(row_ns, run.motor_torque_cmd_nm.copy(), strict=True))
     spec = int(mujoco.mjtState.mjSTATE_INTEGRATION)
     states = {}
     logged_states = read.get("/state")
@@ -259,7 +258,6 @@ def _read_logged(run: RunData) -> _Logged:
             raise ConfigError(f"{run.path}: /state at {t_ns} ns is not an mjSTATE_INTEGRATION")
         states[int(t_ns)] = np.array([np.nan if x is None else x for x in message["state"]], float)
     table = np.column_stack([getattr(run, name).reshape(run.n, -1) for name in PLANT_FIELDS])
-    row_ns = np.round(run.t_s * 1e9).astype(np.int64).tolist()
     return _Logged(
         commands=commands,
         rows=dict(zip(row_ns, table, strict=True)),
@@ -453,7 +451,7 @@ def verify_run(path: str | os.PathLike[str] | RunData) -> VerifyResult:
         raise ConfigError(f"--verify: cannot re-run the logged scenario here: {reason}")
     c = comparisons[0]
     if c.replayed.served == 0:
-        raise ConfigError(f"{run.path}: no /command at t = 0: cannot re-run the logged scenario")
+        raise ConfigError(f"{run.path}: no command at t = 0: cannot re-run the logged scenario")
     end_s = float(c.built.plant.time_s)
     first = c.first or _end_mismatch(run, logged, c, ended, reason, end_s, notes)
     if first is None and logged.states:
@@ -497,7 +495,7 @@ def _end_mismatch(
             )
         if served < total:
             notes.append(
-                f"the log has no /command at t = {end_s:.3f} s but {total - served} later ones "
+                f"the log has no command at t = {end_s:.3f} s but {total - served} later ones "
                 "(a chunk dropped by ssmr recover?): re-ran up to there"
             )
         else:

@@ -123,10 +123,10 @@ def test_log_rate_thins_the_plotting_channels_only(tmp_path, capsys):
     out = _run_cli(tmp_path, "--duration", "0.5", "--plant", "reference")  # default: 5
     capsys.readouterr()
     stats = open_log(next(out.glob("*.mcap"))).topic_stats()
-    for topic in ("/tf", "/pose", "/reference_pose", "/controller", "/tracking", "/wheels"):
+    plotted = ("/tf", "/pose", "/reference_pose", "/controller", "/tracking", "/wheels", "/command")
+    for topic in plotted:
         assert stats[topic].message_count == 10, topic
-    for topic in ("/command", "/replay"):
-        assert stats[topic].message_count == 50, topic
+    assert stats["/replay"].message_count == 50  # the exact record, commands included
 
 
 def test_reference_plant_logs_planar_frames_and_no_state(tmp_path, capsys):

@@ -1,5 +1,6 @@
 """`ssmr replay --verify` re-runs the logged scenario with the logged commands, bit for bit."""
 
+import base64
 import dataclasses
 import json
 
@@ -13,8 +14,11 @@ from ssmr_mj.errors import ConfigError, PhysicsError
 from ssmr_mj.plants import mujoco as sim
 from ssmr_mj.replay import load_run, verify_run
 from ssmr_mj.scenario.core import list_library, load_scenario
+from ssmr_mj.task.record import SLICES
 
 SCENARIOS = [name for name, kind, _ in list_library() if kind == "scenario"]
+COMMAND_COLUMN = next(w.start for f, w in SLICES if f.name == "motor_torque_cmd_nm")
+"""The /replay row's column of the front-left motor's command."""
 
 
 def _short_sets(name, duration_s=0.6):
@@ -41,7 +45,7 @@ def _verify(capsys, log):
 
 
 def _copy_log(src, dst, *, command_at_ns=None, delta=0.0, attachments=None, drop=()):
-    """Copies an MCAP log, adding ``delta`` N m to the fl /command at ``command_at_ns``.
+    """Copies an MCAP log, adding ``delta`` N m to the fl command at ``command_at_ns``.
 
     ``attachments`` (name -> bytes) replaces attachments of those names; ``drop`` leaves
     attachments out (a log as written before scenario logs).
@@ -60,10 +64,13 @@ def _copy_log(src, dst, *, command_at_ns=None, delta=0.0, attachments=None, drop
             )
         for _, channel, message in reader.iter_messages(log_time_order=False):
             data = message.data
-            if channel.topic == "/command" and message.log_time == command_at_ns:
-                body = json.loads(data)
-                body["motor_torque_cmd_nm"][0] += delta
-                data = json.dumps(body).encode()
+            if channel.topic == "/replay" and message.log_time == command_at_ns:
+                # the exact command --verify replays is the record row's
+                row = np.frombuffer(base64.b64decode(json.loads(data)["f64le_base64"]), "<f8")
+                row = row.copy()
+                row[COMMAND_COLUMN] += delta
+                data = json.dumps({"f64le_base64": base64.b64encode(row.tobytes()).decode()})
+                data = data.encode()
             writer.add_message(channel_ids[channel.id], message.log_time, data, message.log_time)
         for record in reader.iter_metadata():
             writer.add_metadata(record.name, dict(record.metadata))

@@ -599,8 +599,8 @@ class RunLogger:
         """Logs MuJoCo's integration state on ``/state``, bit-exact.
 
         Exact (orjson's shortest round-trip numbers, a few us for a 150-number state plus
-        compression): log it at a low rate (1 Hz) and at the end; with ``/command`` every
-        step this re-simulates any stretch exactly.
+        compression): log it at a low rate (1 Hz) and at the end; with the command of every
+        step (``/replay`` in a run log) this re-simulates any stretch exactly.
 
         Args:
             t_ns: simulation time, ns.
