@@ -167,6 +167,17 @@ class TrackingTask:
         self._view: Observation | None = None
         self._done = True
 
+    def mujoco_model_and_data(self) -> tuple[Any, Any]:
+        """Returns the MuJoCo plant's (model, data) as they are now (to draw the robot).
+
+        Raises:
+            ConfigError: the plant is not MuJoCo.
+        """
+        model = getattr(self._bare_plant, "model", None)
+        if model is None:
+            raise ConfigError(f"plant {self.scenario.plant!r} has no MuJoCo model")
+        return model, self._bare_plant.data
+
     # --- episode ---------------------------------------------------------------------------
     def reset(self, seed: int) -> dict[str, np.ndarray]:
         """Starts an episode seeded by ``seed`` (>= 0); returns its first observation."""

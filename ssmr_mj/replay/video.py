@@ -34,6 +34,7 @@ from ssmr_mj.replay.verify import load_model
 from ssmr_mj.robot import names
 from ssmr_mj.robot.params import WHEELS
 from ssmr_mj.robot.scene import build_spec, compile_spec
+from ssmr_mj.robot.view import RobotView
 from ssmr_mj.terrain import TerrainParams, ground_height
 
 VIDEO_SUFFIXES = (".gif", ".mp4")
@@ -220,32 +221,6 @@ def _add_line(scene: Any, points: np.ndarray, rgba: tuple[float, ...], width_px:
         scene.ngeom += 1
 
 
-def _has_geom(model: Any, name: str) -> bool:
-    try:
-        model.geom(name)
-    except KeyError:
-        return False
-    return True
-
-
-def _add_hidden_geoms(scene: Any, model: Any, data: Any, ids: list[int]) -> None:
-    """Adds model geoms that the default visual groups hide, at their current pose."""
-    import mujoco
-
-    for gid in ids:
-        if scene.ngeom >= scene.maxgeom:
-            return
-        mujoco.mjv_initGeom(
-            scene.geoms[scene.ngeom],
-            int(model.geom_type[gid]),
-            model.geom_size[gid],
-            data.geom_xpos[gid],
-            data.geom_xmat[gid],
-            model.geom_rgba[gid].astype(np.float32),
-        )
-        scene.ngeom += 1
-
-
 def _frames(log_path: str, fps: float, width: int, height: int, speed: float):  # noqa: ANN202
     import mujoco
 
@@ -259,8 +234,6 @@ def _frames(log_path: str, fps: float, width: int, height: int, speed: float):  
         model = compile_spec(spec)
     else:
         model = load_model(run)
-    model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
-    model.vis.global_.offheight = max(model.vis.global_.offheight, height)
     data = mujoco.MjData(model)
     poser = _Poser(model, run, planar)
     tf = topics["/tf"]
@@ -270,13 +243,7 @@ def _frames(log_path: str, fps: float, width: int, height: int, speed: float):  
     motor = np.array([m["motor_angle_rad"] for m in wheels.messages], dtype=float)
     path = _path_points(run)
     oz = run.tracked_point_m
-    # The chassis box is a collision geom (group 3, hidden by default): draw it explicitly.
-    shown = [model.geom("chassis_box").id] if _has_geom(model, "chassis_box") else []
-    renderer = mujoco.Renderer(model, height, width, max_geom=4000)
-    camera = mujoco.MjvCamera()
-    camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-    camera.trackbodyid = model.body("chassis").id
-    camera.distance, camera.elevation, camera.azimuth = 4.0, -40.0, 135.0
+    view = RobotView(model, width, height)
     try:
         for t in frame_times(tf_t, fps, speed):
             i = min(int(np.searchsorted(tf_t, t + 1e-9, side="right")) - 1, len(tf_t) - 1)
@@ -285,19 +252,16 @@ def _frames(log_path: str, fps: float, width: int, height: int, speed: float):  
             mujoco.mj_kinematics(model, data)
             mujoco.mj_comPos(model, data)  # the tracking camera follows subtree_com
             mujoco.mj_camlight(model, data)
-            renderer.update_scene(data, camera)
-            # Shadows triple the time of Mesa's software renderer (0.19 vs 0.05 s a frame).
-            renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
-            _add_hidden_geoms(renderer.scene, model, data, shown)
-            _add_line(renderer.scene, path, (0.1, 0.4, 1.0, 1.0), 4.0)
+            view.update(data)
+            _add_line(view.scene, path, (0.1, 0.4, 1.0, 1.0), 4.0)
             k = min(int(np.searchsorted(run.t_s, tf_t[i], side="right")), len(oz))
             trail = oz[: max(k, 2) : max(1, k // 300)]
             if len(trail) >= 2:
                 z = np.full((len(trail), 1), path[0, 2] + 0.005)
-                _add_line(renderer.scene, np.hstack((trail, z)), (1.0, 0.5, 0.0, 1.0), 3.0)
-            yield renderer.render()
+                _add_line(view.scene, np.hstack((trail, z)), (1.0, 0.5, 0.0, 1.0), 3.0)
+            yield view.render()
     finally:
-        renderer.close()
+        view.close()
 
 
 def _write(frames: Any, out: Path, fps: float, width: int, height: int) -> int:

@@ -33,7 +33,8 @@ def test_registered_env_passes_gymnasiums_checker():
     env = gymnasium.make(GYMNASIUM_ID, scenario="s-flat", overrides=["duration_s=0.5"])
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        check_env(env.unwrapped)
+        # rgb_array frames need MUJOCO_GL=egl before mujoco's import: test_gymnasium_render
+        check_env(env.unwrapped, skip_render_check=True)
     # The only complaint allowed: positions and speeds are unbounded (Box(-inf, inf)).
     others = {str(w.message) for w in caught} - {
         m for m in (str(w.message) for w in caught) if "infinity" in m
