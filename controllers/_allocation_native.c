@@ -1,4 +1,4 @@
-/* The control allocation's q solve in C: ControlAllocation._solve_q with _wheel_forces, _yaw and
+/* The control allocation in C: ControlAllocation.allocate with _solve_q, _wheel_forces, _yaw and
  * tyre.inverse_slip, operation for operation.
  *
  * Each expression is the Python one with the same floating-point operations in the same order
@@ -9,14 +9,19 @@
  * (|f| >= 1 in inverse_slip, a division by zero) this raises the same exception.
  *
  * inverse_slip(f, s_y, k_s, guess, tol_mps, max_iter) -> (s_x, F_y / (f_k N), dF_y/dF_x)
- * solve_q(v1, u_phi, q_max, alpha, bound, s_y, norm, force, slip, lateral, dfy, dfdq,
- *         lateral_moment, half_b, half_l, k_s, slip_tol, slip_max_iter, compensate,
- *         yaw_tol, max_iter) -> (q, iterations, lateral_moment)
+ * allocate(u_x, u_phi, v_y, omega, loads_n, weights, available, force, slip, lateral, dfy,
+ *          dfdq, lateral_moment, mu, friction_clip, torque_bound, half_b, half_l, k_s,
+ *          slip_tol, slip_max_iter, compensate, yaw_tol, max_iter)
+ *     -> (bound, q, force_clipped, yaw_residual, yaw_saturated, wheel_saturated,
+ *         lateral_moment, iterations)
  *     force, slip, lateral, dfy, dfdq (lists of 4) are updated in place as the Python methods
- *     update ControlAllocation's lists; slip is also the warm start.
+ *     update ControlAllocation's lists (slip is also the warm start); iterations 0: no q
+ *     solve step ran (max_iterations 0), the attribute keeps its value. Squares are libm's
+ *     pow(x, 2.0), as Python's x ** 2 (built with pow not replaced by x * x).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <errno.h>
 #include <math.h>
 
 static const double PI = 3.141592653589793;
@@ -239,39 +244,140 @@ static int write_list(PyObject *list, const double *values) {
     return 0;
 }
 
-static PyObject *py_solve_q(PyObject *module, PyObject *const *args, Py_ssize_t nargs) {
+/* Python's x ** 2.0 for a float x (CPython's float_pow: libm pow, OverflowError on overflow). */
+static int py_square(double x, double *out) {
+    *out = pow(x, 2.0);
+    if (isinf(*out) && isfinite(x)) {
+        errno = ERANGE;
+        PyErr_SetFromErrno(PyExc_OverflowError);
+        return -1;
+    }
+    return 0;
+}
+
+static int py_divide(double a, double b, double *out) {
+    if (b == 0.0) return zero_division();
+    *out = a / b;
+    return 0;
+}
+
+/* ControlAllocation.allocate after its argument checks: see the module comment. */
+static PyObject *py_allocate(PyObject *module, PyObject *const *args, Py_ssize_t nargs) {
     (void)module;
-    if (nargs != 21) {
-        PyErr_Format(PyExc_TypeError, "solve_q: need 21 arguments, got %zd", nargs);
+    if (nargs != 24) {
+        PyErr_Format(PyExc_TypeError, "allocate: need 24 arguments, got %zd", nargs);
         return NULL;
     }
     Allocation al;
-    double v1, u_phi, q_max;
-    if (get_double(args[0], &v1) || get_double(args[1], &u_phi) || get_double(args[2], &q_max)
-        || read_doubles(args[3], al.alpha, "alpha") || read_doubles(args[4], al.bound, "bound")
-        || read_doubles(args[5], al.s_y, "s_y") || read_doubles(args[6], al.norm, "norm")
+    double u_x, u_phi, v_y, omega, loads[4], weights[4], mu, friction_clip, torque_bound;
+    if (get_double(args[0], &u_x) || get_double(args[1], &u_phi) || get_double(args[2], &v_y)
+        || get_double(args[3], &omega) || read_doubles(args[4], loads, "loads_n")
+        || read_doubles(args[5], weights, "weights")
         || read_doubles(args[7], al.force, "force") || read_doubles(args[8], al.slip, "slip")
         || read_doubles(args[9], al.lateral, "lateral") || read_doubles(args[10], al.dfy, "dfy")
         || read_doubles(args[11], al.dfdq, "dfdq") || get_double(args[12], &al.lateral_moment)
-        || get_double(args[13], &al.half_b) || get_double(args[14], &al.half_l)
-        || get_double(args[15], &al.k_s) || get_double(args[16], &al.slip_tol))
+        || get_double(args[13], &mu) || get_double(args[14], &friction_clip)
+        || get_double(args[15], &torque_bound) || get_double(args[16], &al.half_b)
+        || get_double(args[17], &al.half_l) || get_double(args[18], &al.k_s)
+        || get_double(args[19], &al.slip_tol))
         return NULL;
-    al.slip_max_iter = PyLong_AsLong(args[17]);
+    al.slip_max_iter = PyLong_AsLong(args[20]);
     if (al.slip_max_iter == -1 && PyErr_Occurred()) return NULL;
-    al.compensate = PyObject_IsTrue(args[18]);
-    if (al.compensate < 0 || get_double(args[19], &al.yaw_tol)) return NULL;
-    al.max_iter = PyLong_AsLong(args[20]);
+    al.compensate = PyObject_IsTrue(args[21]);
+    if (al.compensate < 0 || get_double(args[22], &al.yaw_tol)) return NULL;
+    al.max_iter = PyLong_AsLong(args[23]);
     if (al.max_iter == -1 && PyErr_Occurred()) return NULL;
-    double q;
-    long iterations;
-    int failed = solve_q(&al, v1, u_phi, q_max, &q, &iterations);
+    PyObject *avail_seq = PySequence_Fast(args[6], "available");
+    if (avail_seq == NULL) return NULL;
+    if (PySequence_Fast_GET_SIZE(avail_seq) != 4) {
+        Py_DECREF(avail_seq);
+        PyErr_SetString(PyExc_ValueError, "available: need 4 values");
+        return NULL;
+    }
+    PyObject **avail_items = PySequence_Fast_ITEMS(avail_seq);
+    int avail[4];
+    for (int i = 0; i < 4; i++) {
+        avail[i] = PyObject_IsTrue(avail_items[i]);
+        if (avail[i] < 0) {
+            Py_DECREF(avail_seq);
+            return NULL;
+        }
+    }
+
+    double p[4];
+    int failed = 0;
+    for (int i = 0; i < 4 && !failed; i++) {
+        double sq;
+        failed = py_square(loads[i], &sq) || py_divide(sq, weights[i], &p[i]);
+    }
+    if (!failed)
+        failed = py_divide(p[0], p[0] + p[2], &al.alpha[0])
+                 || py_divide(p[1], p[1] + p[3], &al.alpha[1])
+                 || py_divide(p[2], p[0] + p[2], &al.alpha[2])
+                 || py_divide(p[3], p[1] + p[3], &al.alpha[3]);
+    if (failed) {
+        Py_DECREF(avail_seq);
+        return NULL;
+    }
+    for (int i = 0; i < 4; i++) {
+        al.norm[i] = mu * loads[i];
+        al.bound[i] = avail[i] ? py_min(friction_clip * al.norm[i], torque_bound) : 0.0;
+        al.s_y[i] = -(v_y + CHI[i] * al.half_l * omega);
+    }
+    double cap_l = al.bound[0] + al.bound[2], cap_r = al.bound[1] + al.bound[3];
+    double q_max = 0.5 * (cap_l + cap_r);
+    double v1 = u_x, q;
+    long iterations = 0, it;
+    int clipped = 0;
+    failed = solve_q(&al, v1, u_phi, q_max, &q, &it);
+    if (!failed) {
+        if (it) iterations = it;
+        double half_lo = py_max(q - cap_l, -q - cap_r), half_hi = py_min(q + cap_l, cap_r - q);
+        clipped = !(half_lo - 1e-9 <= v1 / 2 && v1 / 2 <= half_hi + 1e-9);
+        if (clipped) {
+            failed = solve_q(&al, 0.0, u_phi, q_max, &q, &it);
+            if (!failed) {
+                if (it) iterations = it;
+                half_lo = py_max(q - cap_l, -q - cap_r);
+                half_hi = py_min(q + cap_l, cap_r - q);
+                double half = half_lo <= half_hi ? py_min(py_max(v1 / 2, half_lo), half_hi)
+                                                 : 0.5 * (half_lo + half_hi);
+                v1 = 2 * half;
+                failed = solve_q(&al, v1, u_phi, q_max, &q, &it);
+                if (!failed && it) iterations = it;
+            }
+        }
+    }
     /* the lists hold what the Python methods had written when they stopped (raised or not) */
     if (write_list(args[7], al.force) || write_list(args[8], al.slip)
         || write_list(args[9], al.lateral) || write_list(args[10], al.dfy)
-        || write_list(args[11], al.dfdq))
+        || write_list(args[11], al.dfdq) || failed) {
+        Py_DECREF(avail_seq);
         return NULL;
-    if (failed) return NULL;
-    return Py_BuildValue("(dld)", q, iterations, al.lateral_moment);
+    }
+    double yaw_moment = 0.0;
+    for (int i = 0; i < 4; i++) yaw_moment += SIGMA[i] * al.half_b * al.force[i];
+    double residual = yaw_moment + al.lateral_moment - u_phi;
+    int yaw_saturated = fabs(residual) > py_max(10 * al.yaw_tol, 1e-6);
+    PyObject *bound = PyList_New(4), *saturated = PyList_New(4);
+    if (bound == NULL || saturated == NULL) goto error;
+    for (int i = 0; i < 4; i++) {
+        PyObject *b = PyFloat_FromDouble(al.bound[i]);
+        if (b == NULL) goto error;
+        PyList_SET_ITEM(bound, i, b);
+        /* `avail[i] and abs(F_i) >= bound_i (1 - 1e-9)`: the flag itself when it is false */
+        PyObject *flag = avail[i] ? PyBool_FromLong(fabs(al.force[i]) >= al.bound[i] * (1 - 1e-9))
+                                  : Py_NewRef(avail_items[i]);
+        PyList_SET_ITEM(saturated, i, flag);
+    }
+    Py_DECREF(avail_seq);
+    return Py_BuildValue("(NdNdNNdl)", bound, q, PyBool_FromLong(clipped), residual,
+                         PyBool_FromLong(yaw_saturated), saturated, al.lateral_moment, iterations);
+error:
+    Py_XDECREF(bound);
+    Py_XDECREF(saturated);
+    Py_DECREF(avail_seq);
+    return NULL;
 }
 
 static PyObject *py_inverse_slip(PyObject *module, PyObject *const *args, Py_ssize_t nargs) {
@@ -293,8 +399,8 @@ static PyObject *py_inverse_slip(PyObject *module, PyObject *const *args, Py_ssi
 }
 
 static PyMethodDef methods[] = {
-    {"solve_q", (PyCFunction)(void (*)(void))py_solve_q, METH_FASTCALL,
-     "ControlAllocation._solve_q, compiled (see the source)."},
+    {"allocate", (PyCFunction)(void (*)(void))py_allocate, METH_FASTCALL,
+     "ControlAllocation.allocate, compiled (see the source)."},
     {"inverse_slip", (PyCFunction)(void (*)(void))py_inverse_slip, METH_FASTCALL,
      "tyre.inverse_slip, compiled (see the source)."},
     {NULL, NULL, 0, NULL},

@@ -257,41 +257,7 @@ class ControlAllocation:
         s_y: list[float],
         norm: list[float],
     ) -> float:
-        """Returns q with the wheel forces, slips and lateral forces of it in the attributes.
-
-        ``_allocation_native.solve_q`` is this method with ``_wheel_forces``, ``_yaw`` and
-        ``inverse_slip`` compiled, operation for operation (the same numbers, bit for bit,
-        about 10x faster); the Python code runs where it could not be built
-        (``tests/plants/test_native_kernels.py`` checks the two agree).
-        """
         st = self.settings
-        if native is not None:
-            q, iterations, self.lateral_moment_nm = native.solve_q(
-                v1,
-                u_phi,
-                q_max,
-                alpha,
-                bound,
-                s_y,
-                norm,
-                self.force_n,
-                self.slip_mps,
-                self.lateral_force_n,
-                self._dfy,
-                self._dfdq,
-                self.lateral_moment_nm,
-                self._half_b,
-                self._half_l,
-                st.slip_speed_constant_spm,
-                st.slip_tolerance_mps,
-                st.slip_max_iterations,
-                st.compensate_lateral_friction,
-                st.yaw_tolerance_nm,
-                st.max_iterations,
-            )
-            if iterations:
-                self.iterations = iterations
-            return q
         lo, hi = -q_max, q_max
         g_lo = g_hi = None
         # warm start: the previous lateral moment is the best guess of this one
@@ -347,6 +313,49 @@ class ControlAllocation:
         """
         del v_x  # the lateral slip does not depend on it
         st = self.settings
+        if native is not None:
+            # This method with _solve_q, _wheel_forces, _yaw and inverse_slip compiled,
+            # operation for operation: the same numbers, bit for bit, about 3x faster (the
+            # Python code runs where it could not be built; tests/plants/test_native_kernels.py
+            # checks the two agree).
+            (
+                self.bound_n,
+                self._q,
+                self.force_clipped,
+                self.yaw_residual_nm,
+                self.yaw_saturated,
+                self.wheel_saturated,
+                self.lateral_moment_nm,
+                iterations,
+            ) = native.allocate(
+                u_x,
+                u_phi,
+                v_y,
+                omega,
+                loads_n,
+                st.weights,
+                self.available,
+                self.force_n,
+                self.slip_mps,
+                self.lateral_force_n,
+                self._dfy,
+                self._dfdq,
+                self.lateral_moment_nm,
+                self.mu,
+                st.friction_clip,
+                self._torque_bound,
+                self._half_b,
+                self._half_l,
+                st.slip_speed_constant_spm,
+                st.slip_tolerance_mps,
+                st.slip_max_iterations,
+                st.compensate_lateral_friction,
+                st.yaw_tolerance_nm,
+                st.max_iterations,
+            )
+            if iterations:
+                self.iterations = iterations
+            return self.force_n
         w = st.weights
         p = [loads_n[i] ** 2 / w[i] for i in range(4)]
         alpha = [

@@ -195,3 +195,16 @@ def test_allocate_is_the_python_solve_on_random_demands(demands, compensate, ava
             native, python = (np.array(getattr(al, name), dtype=float) for al in pair)
             assert native.tobytes() == python.tobytes(), name
     assert all(math.isfinite(f) for f in pair[0].force_n)
+
+
+@needs_kernels
+def test_allocate_fails_like_the_python_code_on_zero_loads():
+    config = AllocationSettings()
+    errors = []
+    for native in (True, False):
+        al = ControlAllocation(config, ROBOT)
+        with contextlib.nullcontext() if native else python_code():
+            with pytest.raises(ZeroDivisionError) as error:
+                al.allocate(10.0, 1.0, 0.0, 0.0, 0.0, [0.0, 30.0, 0.0, 30.0])
+        errors.append(str(error.value))
+    assert errors[0] == errors[1]
