@@ -1,20 +1,23 @@
-/* The reference plant's control period in C: ReferencePlant._euler_period, operation for operation.
+/* The reference plant's control period in C: ReferencePlant.step's Euler path (the wheel torques,
+ * _euler_period, the finiteness check and _observe), operation for operation.
  *
- * Each line below is the Python loop's expression with the same floating-point operations in the
+ * Each line below is the Python code's expression with the same floating-point operations in the
  * same order (left to right, as Python evaluates them), built with -ffp-contract=off (no fused
  * multiply-add) and without sin/cos fused into sincos, and calling the same libm functions
  * (atan, cos, sin, sqrt) as Python's math module: the numbers are the Python loop's, bit for bit
  * (tests/plants/test_native_kernels.py runs both on real runs). Where Python would raise (cos
- * of an infinite angle, a division by zero) this raises the same exception.
+ * of an infinite angle) this raises the same exception.
  *
- * euler_period(state, wheel_torque, loads, mu, bias, xi, side, disturbance, acc, tyre_force,
- *              h, n_sub, r, ks, w0, m, inertia, j_eq, c_eq, a_f,
- *              load_transfer, cg_height, half_l, half_b, static_load)
- *     -> (a_x, a_y, loads)
+ * euler_period(state, tau, k, loads, mu, bias, xi, side, disturbance, acc, tyre_force,
+ *              observation, h, n_sub, r, ks, w0, m, inertia, j_eq, c_eq, a_f,
+ *              load_transfer, cg_height, half_l, half_b, static_load, gravity)
+ *     -> (a_x, a_y, loads, finite)
  *
- * state (list of 14 floats) is advanced in place; tyre_force (a C-contiguous float64 buffer of
- * 8) receives the last step's (F_x, F_y) per wheel; loads is the list the last step used (a new
- * one with load transfer, else the argument).
+ * state (list of 14 floats) is advanced in place under the clipped motor torques tau (wheel
+ * torque k tau); tyre_force (a C-contiguous float64 buffer of 8) receives the last step's
+ * (F_x, F_y) per wheel; loads is the list the last step used (a new one with load transfer,
+ * else the argument); when the new state is finite, observation (44 float64) receives the
+ * observation's numbers in FLAT_LAYOUT's order (ssmr_mj.plants.observation).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -62,10 +65,24 @@ static int check_angle(double phi) {
     return 0;
 }
 
+static int get_buffer(PyObject *obj, Py_buffer *view, Py_ssize_t n, const char *name) {
+    if (PyObject_GetBuffer(obj, view, PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0)
+        return -1;
+    if (view->len != n * (Py_ssize_t)sizeof(double) || view->itemsize != sizeof(double)
+        || view->format == NULL || strcmp(view->format, "d") != 0) {
+        PyBuffer_Release(view);
+        PyErr_Format(PyExc_TypeError, "euler_period: %s must be %zd C-contiguous float64", name, n);
+        return -1;
+    }
+    return 0;
+}
+
+enum { N_ARGS = 28, FIRST_SCALAR = 12 };
+
 static PyObject *euler_period(PyObject *module, PyObject *const *args, Py_ssize_t nargs) {
     (void)module;
-    if (nargs != 25) {
-        PyErr_Format(PyExc_TypeError, "euler_period: need 25 arguments, got %zd", nargs);
+    if (nargs != N_ARGS) {
+        PyErr_Format(PyExc_TypeError, "euler_period: need %d arguments, got %zd", N_ARGS, nargs);
         return NULL;
     }
     PyObject *state = args[0];
@@ -73,36 +90,36 @@ static PyObject *euler_period(PyObject *module, PyObject *const *args, Py_ssize_
         PyErr_SetString(PyExc_TypeError, "euler_period: state must be a list of 14 floats");
         return NULL;
     }
-    double st[14], wheel_torque[4], loads[4], mu[4], bias[4], xi[4], side[4], dist[3], acc[2];
-    if (read_doubles(state, 14, st, "state") || read_doubles(args[1], 4, wheel_torque, "wheel_torque")
-        || read_doubles(args[2], 4, loads, "loads") || read_doubles(args[3], 4, mu, "mu")
-        || read_doubles(args[4], 4, bias, "bias") || read_doubles(args[5], 4, xi, "xi")
-        || read_doubles(args[6], 4, side, "side") || read_doubles(args[7], 3, dist, "disturbance")
-        || read_doubles(args[8], 2, acc, "acc"))
+    double st[14], tau[4], loads[4], mu[4], bias[4], xi[4], side[4], dist[3], acc[2], k;
+    if (read_doubles(state, 14, st, "state") || read_doubles(args[1], 4, tau, "tau")
+        || (k = PyFloat_AsDouble(args[2]), k == -1.0 && PyErr_Occurred())
+        || read_doubles(args[3], 4, loads, "loads") || read_doubles(args[4], 4, mu, "mu")
+        || read_doubles(args[5], 4, bias, "bias") || read_doubles(args[6], 4, xi, "xi")
+        || read_doubles(args[7], 4, side, "side") || read_doubles(args[8], 3, dist, "disturbance")
+        || read_doubles(args[9], 2, acc, "acc"))
         return NULL;
-    /* args[10..24]: h, n_sub, r, ks, w0, m, inertia, j_eq, c_eq, a_f, load_transfer,
-       cg_height, half_l, half_b, static_load */
-    double v[15];
-    for (int k = 0; k < 15; k++) {
-        if (k == 1 || k == 10) continue;
-        v[k] = PyFloat_AsDouble(args[10 + k]);
-        if (v[k] == -1.0 && PyErr_Occurred()) return NULL;
+    /* args[12..27]: h, n_sub, r, ks, w0, m, inertia, j_eq, c_eq, a_f, load_transfer,
+       cg_height, half_l, half_b, static_load, gravity */
+    double v[16];
+    for (int j = 0; j < 16; j++) {
+        if (j == 1 || j == 10) continue;
+        v[j] = PyFloat_AsDouble(args[FIRST_SCALAR + j]);
+        if (v[j] == -1.0 && PyErr_Occurred()) return NULL;
     }
     const double h = v[0], r = v[2], ks = v[3], w0 = v[4], m = v[5], inertia = v[6];
     const double j_eq = v[7], c_eq = v[8], a_f = v[9];
-    const double cg_height = v[11], half_l = v[12], half_b = v[13], n0 = v[14];
-    long n_sub = PyLong_AsLong(args[11]);
+    const double cg_height = v[11], half_l = v[12], half_b = v[13], n0 = v[14], gravity = v[15];
+    long n_sub = PyLong_AsLong(args[FIRST_SCALAR + 1]);
     if (n_sub == -1 && PyErr_Occurred()) return NULL;
-    int load_transfer = PyObject_IsTrue(args[20]);
+    int load_transfer = PyObject_IsTrue(args[FIRST_SCALAR + 10]);
     if (load_transfer < 0) return NULL;
+    double wheel_torque[4];
+    for (int i = 0; i < 4; i++) wheel_torque[i] = k * tau[i];
 
-    Py_buffer view;
-    if (PyObject_GetBuffer(args[9], &view, PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0)
-        return NULL;
-    if (view.len != 8 * (Py_ssize_t)sizeof(double) || view.itemsize != sizeof(double)
-        || view.format == NULL || strcmp(view.format, "d") != 0) {
-        PyBuffer_Release(&view);
-        PyErr_SetString(PyExc_TypeError, "euler_period: tyre_force must be 8 C-contiguous float64");
+    Py_buffer forces, obs;
+    if (get_buffer(args[10], &forces, 8, "tyre_force")) return NULL;
+    if (get_buffer(args[11], &obs, 44, "observation")) {
+        PyBuffer_Release(&forces);
         return NULL;
     }
 
@@ -118,8 +135,8 @@ static PyObject *euler_period(PyObject *module, PyObject *const *args, Py_ssize_
             double d_long = m * a_x * cg_height / (4.0 * half_l);
             double d_lat = m * a_y * cg_height / (4.0 * half_b);
             for (int i = 0; i < 4; i++) {
-                double v = n0 - CHI[i] * d_long + SIGMA[i] * d_lat;
-                loads[i] = v > 0.0 ? v : 0.0; /* max(0.0, v): 0.0 unless v > 0 */
+                double load = n0 - CHI[i] * d_long + SIGMA[i] * d_lat;
+                loads[i] = load > 0.0 ? load : 0.0; /* max(0.0, load): 0.0 unless load > 0 */
             }
         }
         double sum_fx = 0.0, sum_fy = 0.0, moment = 0.0;
@@ -146,7 +163,8 @@ static PyObject *euler_period(PyObject *module, PyObject *const *args, Py_ssize_
         vy = vy_new;
         w = w_new;
         if (check_angle(phi)) {
-            PyBuffer_Release(&view);
+            PyBuffer_Release(&forces);
+            PyBuffer_Release(&obs);
             return NULL;
         }
         double c = cos(phi), s = sin(phi);
@@ -158,18 +176,41 @@ static PyObject *euler_period(PyObject *module, PyObject *const *args, Py_ssize_
             th[i] += h * thd[i];
         }
     }
-    double *tf = (double *)view.buf;
+    double *tf = (double *)forces.buf;
     for (int i = 0; i < 4; i++) {
         tf[2 * i] = fx_last[i];
         tf[2 * i + 1] = fy_last[i];
     }
-    PyBuffer_Release(&view);
+    PyBuffer_Release(&forces);
     st[0] = x;
     st[1] = y;
     st[2] = phi;
     st[3] = vx;
     st[4] = vy;
     st[5] = w;
+    int finite = 1;
+    for (int i = 0; i < 14; i++) finite &= isfinite(st[i]) != 0;
+    if (finite) {
+        /* ReferencePlant._observe: FLAT_LAYOUT's order (ssmr_mj.plants.observation) */
+        double *o = (double *)obs.buf;
+        for (int i = 0; i < 14; i++) o[i] = st[i];
+        for (int i = 0; i < 8; i++) o[14 + i] = k * st[6 + i];
+        for (int i = 22; i < 28; i++) o[i] = 0.0;
+        o[28] = st[5];
+        o[29] = a_x;
+        o[30] = a_y;
+        o[31] = gravity;
+        double half = 0.5 * st[2];
+        o[32] = cos(half);
+        o[33] = 0.0;
+        o[34] = 0.0;
+        o[35] = sin(half);
+        for (int i = 0; i < 4; i++) {
+            o[36 + i] = loads[i];
+            o[40 + i] = tau[i];
+        }
+    }
+    PyBuffer_Release(&obs);
     PyObject *loads_out;
     if (load_transfer && n_sub > 0) {
         loads_out = PyList_New(4);
@@ -178,21 +219,16 @@ static PyObject *euler_period(PyObject *module, PyObject *const *args, Py_ssize_
             return NULL;
         }
     } else {
-        loads_out = Py_NewRef(args[2]);
+        loads_out = Py_NewRef(args[3]);
     }
-    /* the items are replaced one by one: PyList_SET_ITEM needs the old references released */
     for (Py_ssize_t i = 0; i < 14; i++) {
-        PyObject *v = PyFloat_FromDouble(st[i]);
-        if (v == NULL) {
-            Py_DECREF(loads_out);
-            return NULL;
-        }
-        if (PyList_SetItem(state, i, v) < 0) { /* steals v, releases the old item */
+        PyObject *item = PyFloat_FromDouble(st[i]);
+        if (item == NULL || PyList_SetItem(state, i, item) < 0) { /* steals item */
             Py_DECREF(loads_out);
             return NULL;
         }
     }
-    return Py_BuildValue("(ddN)", a_x, a_y, loads_out);
+    return Py_BuildValue("(ddNN)", a_x, a_y, loads_out, PyBool_FromLong(finite));
 }
 
 static PyMethodDef methods[] = {
@@ -204,6 +240,7 @@ static PyMethodDef methods[] = {
 static struct PyModuleDef module_def = {
     PyModuleDef_HEAD_INIT, "_reference_native",
     "The reference plant's control period, compiled (ssmr_mj.plants.reference).", -1, methods,
+    NULL, NULL, NULL, NULL,
 };
 
 PyMODINIT_FUNC PyInit__reference_native(void) { return PyModule_Create(&module_def); }

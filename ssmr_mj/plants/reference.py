@@ -38,7 +38,7 @@ import numpy as np
 
 from ssmr_mj.errors import ConfigError, PhysicsError
 from ssmr_mj.plants.base import Capability, InitialState, unsupported
-from ssmr_mj.plants.observation import Observation, from_flat
+from ssmr_mj.plants.observation import FLAT_SIZE, Observation, from_flat
 from ssmr_mj.robot.params import CHI, GRAVITY_MPS2, SIGMA, RobotParams
 
 try:  # built by `pip install` when a C compiler is there (setup.py); else the Python loop
@@ -189,8 +189,10 @@ class ReferencePlant:
             raise ConfigError(f"motor_torque_nm: need 4 values, got {len(tau)}")
         self._tau = tau
         self._held_disturbance = self.applied_disturbance()
-        wheel_torque = [self._k * x for x in tau]
         h = self.physics_timestep_s
+        if native is not None and self.integrator == "euler":
+            return self._native_step(h, tau)
+        wheel_torque = [self._k * x for x in tau]
         if self.integrator == "euler":
             self._euler_period(h, wheel_torque)
         else:
@@ -199,6 +201,51 @@ class ReferencePlant:
         self._t += self.control_period_s
         self._check_finite()
         return self._observe()
+
+    def _native_step(self, h: float, tau: list[float]) -> Observation:
+        """The rest of ``step`` on the Euler path, compiled (``_reference_native.c``).
+
+        The wheel torques, ``_euler_period``, ``_check_finite`` and ``_observe`` in one call,
+        operation for operation: the same numbers, bit for bit, about 10x faster than the
+        Python code, which runs where the kernel could not be built
+        (``tests/plants/test_native_kernels.py`` checks the two agree on real runs).
+        """
+        buf = np.empty(FLAT_SIZE)
+        a_x, a_y, self._loads, finite = native.euler_period(
+            self._state,
+            tau,
+            self._k,
+            self._loads,
+            self.tyre_friction,
+            self.wheel_bias_nm,
+            self._xi,
+            self._side,
+            self._held_disturbance,
+            self._acc,
+            self.tyre_force_n,
+            buf,
+            h,
+            self._n_sub,
+            self._r,
+            self.slip_speed_constant_spm,
+            self.shaft_speed_scale_radps,
+            self._m,
+            self._J,
+            self._J_eq,
+            self._c_eq,
+            self._A_f * TWO_OVER_PI,
+            self.load_transfer,
+            self.cg_height_m,
+            self._half_l,
+            self._half_b,
+            self._static_load_n,
+            GRAVITY_MPS2,
+        )
+        self._acc = (a_x, a_y)
+        self._t += self.control_period_s
+        if not finite:
+            self._check_finite()  # raises
+        return from_flat(self._t, buf)
 
     # --- faults (ssmr_mj.plants.base.FaultTarget) ------------------------------------------------
     def applied_disturbance(self) -> tuple[float, float, float]:
@@ -322,14 +369,9 @@ class ReferencePlant:
         Each step is ``_rates`` followed by the semi-implicit update, with the same
         floating-point operations in the same order (the same numbers, bit for bit), the
         constants of the period hoisted and the state in local variables instead of list
-        slots: about 3x faster than a call of ``_rates`` per step. The compiled
-        ``_reference_native.euler_period`` runs this very loop, operation for operation,
-        another 10x faster; this Python loop is used where it could not be built
-        (``tests/plants/test_native_kernels.py`` checks the two give the same numbers).
+        slots: about 3x faster than a call of ``_rates`` per step. ``_native_step`` runs this
+        very loop compiled; this one runs where that could not be built.
         """
-        if native is not None:
-            self._acc = self._native_period(h, wheel_torque)
-            return
         st = self._state
         x, y, phi, vx, vy, w = st[0:6]
         th = st[6:10]
@@ -390,37 +432,6 @@ class ReferencePlant:
         tf = self.tyre_force_n
         tf[:, 0] = fx_last
         tf[:, 1] = fy_last
-
-    def _native_period(self, h: float, wheel_torque: list[float]) -> tuple[float, float]:
-        """Runs the period in ``_reference_native``; returns the last step's (a_x, a_y)."""
-        a_x, a_y, self._loads = native.euler_period(
-            self._state,
-            wheel_torque,
-            self._loads,
-            self.tyre_friction,
-            self.wheel_bias_nm,
-            self._xi,
-            self._side,
-            self._held_disturbance,
-            self._acc,
-            self.tyre_force_n,
-            h,
-            self._n_sub,
-            self._r,
-            self.slip_speed_constant_spm,
-            self.shaft_speed_scale_radps,
-            self._m,
-            self._J,
-            self._J_eq,
-            self._c_eq,
-            self._A_f * TWO_OVER_PI,
-            self.load_transfer,
-            self.cg_height_m,
-            self._half_l,
-            self._half_b,
-            self._static_load_n,
-        )
-        return a_x, a_y
 
     def _deriv(self, st: list[float], wheel_torque: list[float]) -> list[float]:
         vxd, vyd, wd, thdd, a_x, a_y = self._rates(st[3], st[4], st[5], st[10:14], wheel_torque)
