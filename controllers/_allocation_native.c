@@ -9,6 +9,10 @@
  * (|f| >= 1 in inverse_slip, a division by zero) this raises the same exception.
  *
  * inverse_slip(f, s_y, k_s, guess, tol_mps, max_iter) -> (s_x, F_y / (f_k N), dF_y/dF_x)
+ * filter_loads(vals, estimate, static, gain, floor) -> (estimate, loads) or None
+ *     ControlAllocation.loads after the conversion of the reading to floats: None if the 4
+ *     values are not all finite and >= 0; else the estimate list (updated in place, or a new
+ *     one started at static if estimate is None) and the floored loads.
  * allocate(u_x, u_phi, v_y, omega, loads_n, weights, available, force, slip, lateral, dfy,
  *          dfdq, lateral_moment, mu, friction_clip, torque_bound, half_b, half_l, k_s,
  *          slip_tol, slip_max_iter, compensate, yaw_tol, max_iter)
@@ -380,6 +384,54 @@ error:
     return NULL;
 }
 
+/* ControlAllocation.loads' filter step: None if vals are not 4 finite loads >= 0. */
+static PyObject *py_filter_loads(PyObject *module, PyObject *const *args, Py_ssize_t nargs) {
+    (void)module;
+    if (nargs != 5) {
+        PyErr_Format(PyExc_TypeError, "filter_loads: need 5 arguments, got %zd", nargs);
+        return NULL;
+    }
+    double vals[4], est[4], stat, gain, floor;
+    if (read_doubles(args[0], vals, "vals") || get_double(args[2], &stat)
+        || get_double(args[3], &gain) || get_double(args[4], &floor))
+        return NULL;
+    for (int i = 0; i < 4; i++)
+        if (!(0.0 <= vals[i] && vals[i] < INFINITY)) Py_RETURN_NONE; /* NaN fails both */
+    PyObject *est_list = args[1];
+    if (est_list == Py_None) {
+        est_list = PyList_New(4);
+        if (est_list == NULL) return NULL;
+        for (int i = 0; i < 4; i++) {
+            est[i] = stat;
+            PyList_SET_ITEM(est_list, i, PyFloat_FromDouble(stat));
+            if (PyList_GET_ITEM(est_list, i) == NULL) {
+                Py_DECREF(est_list);
+                return NULL;
+            }
+        }
+    } else {
+        if (read_doubles(est_list, est, "estimate")) return NULL;
+        Py_INCREF(est_list);
+    }
+    double out[4];
+    for (int i = 0; i < 4; i++) {
+        est[i] += gain * (vals[i] - est[i]);
+        out[i] = py_max(est[i], floor);
+    }
+    PyObject *out_list = PyList_New(4);
+    if (out_list == NULL || write_list(est_list, est)) goto error;
+    for (int i = 0; i < 4; i++) {
+        PyObject *v = PyFloat_FromDouble(out[i]);
+        if (v == NULL) goto error;
+        PyList_SET_ITEM(out_list, i, v);
+    }
+    return Py_BuildValue("(NN)", est_list, out_list);
+error:
+    Py_XDECREF(out_list);
+    Py_DECREF(est_list);
+    return NULL;
+}
+
 static PyObject *py_inverse_slip(PyObject *module, PyObject *const *args, Py_ssize_t nargs) {
     (void)module;
     if (nargs != 6) {
@@ -401,6 +453,8 @@ static PyObject *py_inverse_slip(PyObject *module, PyObject *const *args, Py_ssi
 static PyMethodDef methods[] = {
     {"allocate", (PyCFunction)(void (*)(void))py_allocate, METH_FASTCALL,
      "ControlAllocation.allocate, compiled (see the source)."},
+    {"filter_loads", (PyCFunction)(void (*)(void))py_filter_loads, METH_FASTCALL,
+     "ControlAllocation.loads' filter step, compiled (see the source)."},
     {"inverse_slip", (PyCFunction)(void (*)(void))py_inverse_slip, METH_FASTCALL,
      "tyre.inverse_slip, compiled (see the source)."},
     {NULL, NULL, 0, NULL},

@@ -180,6 +180,19 @@ class ControlAllocation:
                 vals = measured_n.tolist()  # the observation's array: floats without a loop
             else:
                 vals = [float(v) for v in measured_n]  # type: ignore[union-attr]
+            if len(vals) == 4 and native is not None:
+                # the lines below, compiled (the same numbers; None: not 4 loads >= 0)
+                filtered = native.filter_loads(
+                    vals,
+                    self._load_estimate,
+                    static,
+                    self._load_gain,
+                    self.settings.load_floor * static,
+                )
+                if filtered is None:
+                    return [static] * 4
+                self._load_estimate, out = filtered
+                return out
             # finite and >= 0 (NaN fails both comparisons)
             if len(vals) == 4 and all(0.0 <= v < math.inf for v in vals):
                 est = self._load_estimate

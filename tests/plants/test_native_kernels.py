@@ -208,3 +208,26 @@ def test_allocate_fails_like_the_python_code_on_zero_loads():
                 al.allocate(10.0, 1.0, 0.0, 0.0, 0.0, [0.0, 30.0, 0.0, 30.0])
         errors.append(str(error.value))
     assert errors[0] == errors[1]
+
+
+reading = st.one_of(
+    st.floats(-50.0, 3 * N0),
+    st.sampled_from([0.0, -0.0, math.nan, math.inf, -math.inf, 1e-300]),
+)
+
+
+@needs_kernels
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.lists(reading, min_size=4, max_size=4), min_size=1, max_size=8))
+def test_the_load_filter_is_the_python_filter(readings):
+    pair = [ControlAllocation(AllocationSettings(), ROBOT) for _ in range(2)]
+    for values in readings:
+        measured = np.array(values)
+        native = pair[0].loads(measured)
+        with python_code():
+            python = pair[1].loads(measured)
+        assert np.array(native).tobytes() == np.array(python).tobytes()
+        estimates = [al._load_estimate for al in pair]
+        assert (estimates[0] is None) == (estimates[1] is None)
+        if estimates[0] is not None:
+            assert np.array(estimates[0]).tobytes() == np.array(estimates[1]).tobytes()
