@@ -2,12 +2,13 @@
 
 A run id hashes the resolved scenario, not the code that runs it, so the same id can mean
 other results after a controller's defaults, the plant or MuJoCo change. The batch's
-manifest therefore records ``code_sha256``: the SHA-256 of every Python source of the
-installed ``ssmr_mj`` package (with ``ssmr_mj.controllers``) and of the versions of Python
-and the libraries that compute the results (``RESULT_LIBRARIES``). ``--resume`` into a folder
-whose results came from other code is refused (``ssmr_mj.batch.outdir``), and a worker whose
-code differs from the driver's (another version on a Ray node) fails its run instead of
-filing other code's results under the id (``ssmr_mj.batch.worker``).
+manifest therefore records ``code_sha256``: the SHA-256 of every source (Python, and the C
+kernels) of the installed ``ssmr_mj`` package (with ``ssmr_mj.controllers``) and of the
+versions of Python and the libraries that compute the results (``RESULT_LIBRARIES``).
+``--resume`` into a folder whose results came from other code is refused
+(``ssmr_mj.batch.outdir``), and a worker whose code differs from the driver's (another version
+on a Ray node) fails its run instead of filing other code's results under the id
+(``ssmr_mj.batch.worker``).
 
 Controllers from plug-ins (entry points, ``--import-controller``) are outside the package and
 not in the fingerprint: their gains are in the run id, their code is not.
@@ -28,6 +29,9 @@ import ssmr_mj
 RESULT_LIBRARIES = ("mujoco", "numpy")
 """Libraries whose version changes results (the physics, the arithmetic), by distribution."""
 
+SOURCE_SUFFIXES = (".py", ".c")
+"""The files of a package that are its code (``.c``: the compiled kernels' sources)."""
+
 PACKAGES = ("ssmr_mj", "ssmr_mj.controllers")
 """Packages whose Python sources are hashed (``controllers/`` installs as the second)."""
 
@@ -40,11 +44,15 @@ def _package_dir(name: str) -> Path:
 
 
 def sources_sha256(roots: dict[str, Path]) -> str:
-    """Returns the SHA-256 of every ``*.py`` under each root (name -> folder), in path order."""
+    """Returns the SHA-256 of every source under each root (name -> folder), in path order.
+
+    The sources are the ``*.py`` files and the ``*.c`` kernels (setup.py builds them; they
+    compute the same numbers as their Python code, but a result comes from them).
+    """
     digest = hashlib.sha256()
     for name, root in sorted(roots.items()):
-        for path in sorted(root.rglob("*.py")):
-            if "__pycache__" in path.parts:
+        for path in sorted(root.rglob("*")):
+            if path.suffix not in SOURCE_SUFFIXES or "__pycache__" in path.parts:
                 continue
             relative = path.relative_to(root).as_posix()
             data = path.read_bytes()

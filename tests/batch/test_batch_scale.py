@@ -175,9 +175,13 @@ def test_the_code_fingerprint_covers_the_sources_and_nothing_else(tmp_path):
     (root / "notes.md").write_text("not code\n")
     (root / "sub" / "__pycache__").mkdir()
     (root / "sub" / "__pycache__" / "b.py").write_text("stale\n")
+    (root / "k.cpython-311-x86_64-linux-gnu.so").write_bytes(b"\0built")  # not a source
     assert sources_sha256({"pkg": root}) == before
     (root / "sub" / "b.py").write_text("y = 3\n")  # a changed default
     assert sources_sha256({"pkg": root}) != before
+    changed = sources_sha256({"pkg": root})
+    (root / "sub" / "k.c").write_text("double k = 1.0;\n")  # a compiled kernel's source
+    assert sources_sha256({"pkg": root}) != changed
     identity = code_identity()
     assert len(identity["sha256"]) == 64 and {"mujoco", "numpy", "python"} <= set(identity)
 
