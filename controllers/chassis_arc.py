@@ -199,6 +199,7 @@ class ChassisArc:
         self.error_m = (0.0, 0.0)
         self.sliding_mps = (0.0, 0.0)
         self.force_n = (0.0, 0.0)
+        self.reference_yaw_rate_radps = 0.0
 
     def reset(self) -> None:
         """Restores the initial estimates."""
@@ -206,6 +207,7 @@ class ChassisArc:
         self.error_m = (0.0, 0.0)
         self.sliding_mps = (0.0, 0.0)
         self.force_n = (0.0, 0.0)
+        self.reference_yaw_rate_radps = 0.0
         self.error_bounded = False
 
     def step(
@@ -279,4 +281,6 @@ class ChassisArc:
         self.error_m = (ex, ey)
         self.sliding_mps = (sx, sy)
         self.force_n = (u_x, u_phi)
+        # the yaw rate at which o_z would move along n as odot_r asks: n^T odot_z = v_y + L omega
+        self.reference_yaw_rate_radps = (nr1 - vy) / L
         return u_x, u_phi

@@ -63,6 +63,7 @@ class FidelitySettings:
     freeze_on_saturation: bool = True
     coupling_feedforward: bool = True
     lateral_feedforward: bool = False
+    lateral_slip_blend: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -159,7 +160,10 @@ class CoordinatedArc(Controller):
             lateral_force_n=lateral,
         )
         v_x, v_y, omega = obs.body_velocity.tolist()
-        force = alloc.allocate(u_x, u_phi, v_x, v_y, omega, alloc.loads(obs.wheel_normal_load_n))
+        beta = fd.lateral_slip_blend
+        w_r = self.chassis.reference_yaw_rate_radps
+        w_al = w_r + beta * (omega - w_r)
+        force = alloc.allocate(u_x, u_phi, v_x, v_y, w_al, alloc.loads(obs.wheel_normal_load_n))
         self._saturated = alloc.force_clipped or alloc.yaw_saturated
         th = self.chassis.adaptation.estimate
         # the body acceleration the chassis command asks for (true dynamics, docs/model.md §3)
