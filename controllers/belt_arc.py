@@ -171,6 +171,7 @@ class BeltArc:
         speed_radps: list[float],
         body_accel: tuple[float, float] | None = None,
         hold: list[bool] | None = None,
+        slip_filter_s: float | None = None,
     ) -> list[float]:
         """Returns the motor torques tau_mi (4,), N m, for the allocated forces.
 
@@ -185,11 +186,13 @@ class BeltArc:
                 when ``accel_reference="command"``; None: thetaddot_d from measured speeds.
             hold: (4,) True for a wheel whose adaptation must not step (a wheel found to give
                 no torque: its error says nothing about its drive parameters); None: none.
+            slip_filter_s: this period's slip-reference filter time constant, s; None: the
+                gains' ``slip_filter_s``.
         """
         gn, ts, r, k = self.gains, self.control_period_s, self._r, self._k
         c_th, k_r, w0 = gn.c_th_1ps, gn.k_r_nmsprad, gn.shaft_speed_scale_radps
         filt = ts / (gn.accel_filter_s + ts)
-        slip_gain = ts / (gn.slip_filter_s + ts)
+        slip_gain = ts / ((gn.slip_filter_s if slip_filter_s is None else slip_filter_s) + ts)
         command = gn.accel_reference == "command" and body_accel is not None
         slip_f, slip_rate = self.slip_reference_mps, self._slip_rate
         ref_w, ref_a, ref_acc = (

@@ -221,6 +221,7 @@ class ChassisArc:
         adapt: bool = True,
         coupling_feedforward: bool = False,
         lateral_force_n: float | None = None,
+        lateral_weight: float = 1.0,
     ) -> tuple[float, float]:
         """Computes the chassis force and yaw moment for one control period.
 
@@ -238,6 +239,8 @@ class ChassisArc:
                 dynamics feed-forward along n: the reduced model reads J omegadot + (J / L)
                 vdot_y = u_phi, so u_phi -= (J / L) vdot_y with vdot_y = sum Fhat_yi / m -
                 omega v_x; None: none (the paper's law).
+            lateral_weight: the share of that feed-forward applied (the tyre-model trust of
+                ``controllers/model_trust.py``; 1: all of it).
 
         Returns:
             (u_x N, u_phi N m): total longitudinal force and total yaw moment to apply.
@@ -273,7 +276,7 @@ class ChassisArc:
         if coupling_feedforward:
             u_x -= th[0] * w * vy
         if lateral_force_n is not None:
-            u_phi -= (th[1] / L) * (lateral_force_n / th[0] - w * vx)
+            u_phi -= lateral_weight * (th[1] / L) * (lateral_force_n / th[0] - w * vx)
         if adapt:
             # eta = -Y^T s
             eta = (-y_m * hs, -y_j * ns, hs, 0.0, ns / L, -y_mr * ns)

@@ -18,6 +18,7 @@ from ssmr_mj.controllers.allocation import AllocationSettings, ControlAllocation
 from ssmr_mj.controllers.belt_arc import BeltArc, BeltArcGains
 from ssmr_mj.controllers.chassis_arc import ChassisArc, ChassisArcGains
 from ssmr_mj.controllers.governor import GovernorSettings, ReferenceGovernor
+from ssmr_mj.controllers.model_trust import ModelTrustSettings, TyreModelTrust
 from ssmr_mj.controllers.wheel_check import WheelCheck, WheelCheckSettings
 from ssmr_mj.plants.observation import Observation
 from ssmr_mj.task.controller import ControlContext, Controller
@@ -54,7 +55,18 @@ class FidelitySettings:
             allocation's sum Fhat_yi. Off by default: Fhat_yi comes from the controller's tyre
             model, which on MuJoCo's contact is wrong by more than the term (S e_x 5.2e-4 ->
             4.6e-3, torque TV x5); on the reference plant, whose tyres are that model, it
-            is what reaches the paper's S errors (docs/results.md).
+            is what reaches the paper's S errors (docs/results.md). True: always on, in
+            full; False: on only as far as ``model_trust`` trusts the tyre model.
+        model_trust: the check of the tyre model against the measured lateral acceleration
+            (``controllers/model_trust.py``). Its weight w in [0, 1] moves three things from
+            the sensor-noise-safe setting (w = 0, bit for bit the behaviour without the check)
+            to the model-based one (w = 1): the allocation's lateral slips are taken at
+            omega + w (omega_r - omega), omega_r the chassis reference yaw rate (the lateral-
+            friction moment becomes a feed-forward and the tyres' own yaw damping is no longer
+            cancelled through the sampled loop), the lateral feed-forward is applied times w,
+            and the slip-reference filter's time constant is times (1 - w).
+        trusted_slip_filter: False: the slip-reference filter keeps its time constant
+            whatever w (for the ablation).
     """
 
     tuned_feedback_nspm: tuple[float, float] | None = (400.0, 1200.0)
@@ -62,8 +74,9 @@ class FidelitySettings:
     max_error_m: float | None = 0.02
     freeze_on_saturation: bool = True
     coupling_feedforward: bool = True
-    lateral_feedforward: bool = False
-    lateral_slip_blend: float = 1.0
+    lateral_feedforward: bool | str = "trusted"
+    model_trust: ModelTrustSettings = field(default_factory=ModelTrustSettings)
+    trusted_slip_filter: bool = True
 
 
 @dataclass(frozen=True)
@@ -135,6 +148,13 @@ class CoordinatedArc(Controller):
         self._inv_k = 1.0 / rb.drive_ratio
         self._motor_encoder = g.belt.encoder == "motor"
         self.wheel_check = WheelCheck(g.wheel_check)
+        self.model_trust = TyreModelTrust(
+            fd.model_trust,
+            rb.total_mass_kg,
+            rb.wheelbase_m / 2,
+            g.allocation.slip_speed_constant_spm,
+            context.control_period_s,
+        )
         self.governor = ReferenceGovernor(g.governor)
 
     def step(self, t: float, obs: Observation) -> np.ndarray:
@@ -148,7 +168,11 @@ class CoordinatedArc(Controller):
         pos, vel, acc = self.governor.sample(self._ctx.trajectory, t, self._saturated, degraded)
         # the previous allocation's saturation: this step's cannot be known before u is made
         self.adaptation_frozen = fd.freeze_on_saturation and self._saturated
-        lateral = sum(alloc.lateral_force_n) if fd.lateral_feedforward else None
+        v_x, v_y, omega = obs.body_velocity.tolist()
+        trust = self.model_trust.weight
+        lff = fd.lateral_feedforward
+        weight = trust if lff == "trusted" else (1.0 if lff is True else 0.0)
+        lateral = sum(alloc.lateral_force_n) if weight > 0 else None
         u_x, u_phi = self.chassis.step(
             obs.pose,
             obs.body_velocity,
@@ -158,12 +182,17 @@ class CoordinatedArc(Controller):
             adapt=not self.adaptation_frozen,
             coupling_feedforward=fd.coupling_feedforward,
             lateral_force_n=lateral,
+            lateral_weight=weight,
         )
-        v_x, v_y, omega = obs.body_velocity.tolist()
-        beta = fd.lateral_slip_blend
-        w_r = self.chassis.reference_yaw_rate_radps
-        w_al = w_r + beta * (omega - w_r)
-        force = alloc.allocate(u_x, u_phi, v_x, v_y, w_al, alloc.loads(obs.wheel_normal_load_n))
+        loads = alloc.loads(obs.wheel_normal_load_n)
+        # trusted: the lateral slips at the reference yaw rate (w = 0: exactly the measured)
+        omega_slip = omega + trust * (self.chassis.reference_yaw_rate_radps - omega)
+        force = alloc.allocate(u_x, u_phi, v_x, v_y, omega_slip, loads)
+        if fd.model_trust.enabled:
+            predicted = self.model_trust.predicted_lateral_accel(
+                alloc.slip_mps, v_y, v_x, omega, alloc.mu, loads
+            )
+            self.model_trust.update(v_y, predicted)
         self._saturated = alloc.force_clipped or alloc.yaw_saturated
         th = self.chassis.adaptation.estimate
         # the body acceleration the chassis command asks for (true dynamics, docs/model.md §3)
@@ -173,8 +202,19 @@ class CoordinatedArc(Controller):
             speed = (obs.motor_speed_radps * self._inv_k).tolist()
         else:
             angle, speed = obs.wheel_angle_rad.tolist(), obs.wheel_speed_radps.tolist()
+        slip_filter = None
+        if trust > 0 and fd.trusted_slip_filter:
+            slip_filter = (1.0 - trust) * self.gains.belt.slip_filter_s
         tau = self.belt.step(
-            force, alloc.slip_mps, v_x, omega, angle, speed, body_accel, lost if degraded else None
+            force,
+            alloc.slip_mps,
+            v_x,
+            omega,
+            angle,
+            speed,
+            body_accel,
+            lost if degraded else None,
+            slip_filter,
         )
         self.wheel_check.commanded(tau)
         return np.array(tau)
@@ -211,6 +251,8 @@ class CoordinatedArc(Controller):
             "drive_theta_hat": np.array([a.estimate for a in bt.adaptation]),
             "motor_saturated": np.array(bt.saturated, dtype=float),
             "wheel_lost": np.array(self.wheel_check.lost, dtype=float),
+            "model_trust": self.model_trust.weight,
+            "model_trust_ratio": self.model_trust.ratio,
             "reference_scale": self.governor.scale,
             "reference_lag_s": self.governor.lag_s,
         }
