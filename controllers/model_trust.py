@@ -11,9 +11,10 @@ weighted mean squares of the measurement and of the residual. The ratio
     R = rms(residual) / max(rms(measured), floor)
 
 gives the trust weight w = clip((distrust_ratio - R) / (distrust_ratio - trust_ratio), 0, 1).
-It starts at 0, with R at twice distrust_ratio (not trusted until shown). Measured on the S path: R about 0.33 on the
-reference plant, about 5 on MuJoCo (its contact-point slip differs from the slip the sensors
-give by more than the tyre model's linear zone; docs/results.md).
+It starts at 0, with R at twice distrust_ratio (not trusted until shown). Measured on the S
+path: R about 0.34 (median) on the reference plant, about 4.6 on MuJoCo (its contact-point slip
+differs from the slip the sensors give by more than the tyre model's linear zone;
+docs/results.md).
 """
 
 from __future__ import annotations

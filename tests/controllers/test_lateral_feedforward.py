@@ -35,7 +35,9 @@ def test_the_term_is_minus_j_over_l_times_the_lateral_acceleration():
 
 def _s(plant: str, lateral: bool) -> dict:
     sets = [f"plant={plant}", "duration_s=8"]
-    sets += ["controller.gains.fidelity.lateral_feedforward=true"] if lateral else []
+    # true: always on; false: never (the default "trusted" follows the tyre-model check)
+    sets += [f"controller.gains.fidelity.lateral_feedforward={str(lateral).lower()}"]
+    sets += ["controller.gains.fidelity.model_trust.enabled=false"]
     return run_scenario(load_scenario("s-flat", sets)).result.metrics
 
 
