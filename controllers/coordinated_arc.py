@@ -20,6 +20,7 @@ from ssmr_mj.controllers.chassis_arc import ChassisArc, ChassisArcGains
 from ssmr_mj.controllers.governor import GovernorSettings, ReferenceGovernor
 from ssmr_mj.controllers.model_trust import ModelTrustSettings, TyreModelTrust
 from ssmr_mj.controllers.wheel_check import WheelCheck, WheelCheckSettings
+from ssmr_mj.errors import ConfigError
 from ssmr_mj.plants.observation import Observation
 from ssmr_mj.task.controller import ControlContext, Controller
 
@@ -67,6 +68,8 @@ class FidelitySettings:
             and the slip-reference filter's time constant is times (1 - w).
         trusted_slip_filter: False: the slip-reference filter keeps its time constant
             whatever w (for the ablation).
+        trusted_lateral_slip: False: the allocation's lateral slips stay at the measured
+            omega whatever w (for the ablation).
     """
 
     tuned_feedback_nspm: tuple[float, float] | None = (400.0, 1200.0)
@@ -77,6 +80,15 @@ class FidelitySettings:
     lateral_feedforward: bool | str = "trusted"
     model_trust: ModelTrustSettings = field(default_factory=ModelTrustSettings)
     trusted_slip_filter: bool = True
+    trusted_lateral_slip: bool = True
+
+    def __post_init__(self) -> None:
+        """Rejects a lateral_feedforward that is not true, false or "trusted"."""
+        if self.lateral_feedforward not in (True, False, "trusted"):
+            raise ConfigError(
+                "fidelity.lateral_feedforward: true, false or 'trusted', got "
+                f"{self.lateral_feedforward!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -186,7 +198,9 @@ class CoordinatedArc(Controller):
         )
         loads = alloc.loads(obs.wheel_normal_load_n)
         # trusted: the lateral slips at the reference yaw rate (w = 0: exactly the measured)
-        omega_slip = omega + trust * (self.chassis.reference_yaw_rate_radps - omega)
+        omega_slip = omega
+        if fd.trusted_lateral_slip:
+            omega_slip = omega + trust * (self.chassis.reference_yaw_rate_radps - omega)
         force = alloc.allocate(u_x, u_phi, v_x, v_y, omega_slip, loads)
         if fd.model_trust.enabled:
             predicted = self.model_trust.predicted_lateral_accel(
