@@ -93,3 +93,17 @@ def test_presets():
         ChassisArcGains(preset="fast")
     with pytest.raises(ConfigError):
         ChassisArc(ChassisArcGains(), RobotParams(), 0.0, 0.01)
+
+
+def test_the_reference_yaw_rate_is_the_omega_that_moves_o_z_along_n_as_odot_r_asks():
+    # n^T odot_z = v_y + L omega, so omega_r = (n^T odot_r - v_y) / L: equal to omega when
+    # o_z moves as asked, and below it by n^T s / L when o_z moves too far along n
+    L, phi, v_x, v_y, w = 0.3, 0.4, 0.8, 0.05, 0.6
+    h, n = np.array([np.cos(phi), np.sin(phi)]), np.array([-np.sin(phi), np.cos(phi)])
+    pose = np.array([1.0, 2.0, phi])
+    o_z = pose[:2] + L * h
+    odot_z = v_x * h + (v_y + L * w) * n
+    for extra in (0.0, 0.06):  # o_z moving 6 cm/s faster along n than the reference
+        arc = ChassisArc(ChassisArcGains(), RobotParams(), L, 0.01)
+        arc.step(pose, np.array([v_x, v_y, w]), o_z, odot_z - extra * n, np.zeros(2), adapt=False)
+        assert arc.reference_yaw_rate_radps == pytest.approx(w - extra / L, abs=1e-12)

@@ -82,7 +82,7 @@ def _s(plant, *sets):
 
 
 def test_on_the_reference_plant_it_trusts_the_model_and_tracks_far_better():
-    # measured 8 s: trust 1 from 1.8 s on; e_y 5.9e-4 -> 9e-5 (full S 5.3e-4 -> 6.7e-5)
+    # measured 8 s: trust 1 from 1.8 s on; e_pos 6.6e-4 -> 1.2e-4 (full S e_y 5.3e-4 -> 6.7e-5)
     on, off = (
         _s("reference"),
         _s("reference", "controller.gains.fidelity.model_trust.enabled=false"),
@@ -100,3 +100,14 @@ def test_on_mujoco_it_never_trusts_the_model_so_nothing_changes():
     assert on.series["internals.model_trust"].max() == 0.0
     assert on.series["internals.model_trust_ratio"].min() > 1.5
     assert on.metrics == off.metrics
+
+
+@pytest.mark.parametrize(
+    "part",
+    ["trusted_lateral_slip=false", "lateral_feedforward=false", "trusted_slip_filter=false"],
+)
+def test_on_the_reference_plant_each_of_the_three_parts_helps(part):
+    # measured 8 s, e_pos RMS: all three 1.18e-4; without the lateral slips at omega_r 2.03e-4,
+    # without the lateral feed-forward 2.68e-4, with the 50 ms slip filter kept 2.05e-4
+    full = _s("reference").metrics["e_pos_rms"]
+    assert _s("reference", f"controller.gains.fidelity.{part}").metrics["e_pos_rms"] > 1.5 * full
