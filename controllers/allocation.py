@@ -61,6 +61,13 @@ class AllocationSettings:
         max_iterations: most Newton/bisection steps of the q solve.
         slip_tolerance_mps: tolerance of each inverse-slip solve, m/s.
         slip_max_iterations: most Newton steps of each inverse-slip solve.
+        precise_yaw_tolerance_nm: the q solve's tolerance while ``ControlAllocation.precise``
+            is set, N m. Warm-started from the previous sample, a solve that stops at its
+            tolerance leaves q stuck, then jumping: below MuJoCo's measurement noise this does
+            not show, but on the noise-free reference plant at 1e-2 it was a fifth of the
+            proposed controller's torque variation on the figure-eight (docs/results.md).
+        precise_slip_tolerance_mps: the inverse-slip tolerance while ``precise`` is set, m/s
+            (the slip reference is differentiated into the wheel feed-forward).
     """
 
     friction_clip: float = 0.95
@@ -75,6 +82,8 @@ class AllocationSettings:
     max_iterations: int = 12
     slip_tolerance_mps: float = 1e-5
     slip_max_iterations: int = 12
+    precise_yaw_tolerance_nm: float = 1e-4
+    precise_slip_tolerance_mps: float = 1e-7
 
     def __post_init__(self) -> None:
         """Rejects a clip that leaves no inverse or non-positive weights."""
@@ -128,6 +137,8 @@ class ControlAllocation:
         yaw_residual_nm: achieved minus demanded yaw moment, N m.
         lateral_moment_nm: M_y, N m.
         iterations: steps of the last q solve.
+        precise: True: solve to the ``precise_*`` tolerances (set by the controller while it
+            trusts its tyre model, ``controllers/model_trust.py``); False after ``reset``.
         available: (4,) False for a wheel the controller found lost (``WheelCheck``): its
             bound is zero, so its side's force goes to its partner (re-allocation over the
             remaining wheels). Set by the controller; all True after ``reset``.
@@ -159,6 +170,7 @@ class ControlAllocation:
         self.lateral_moment_nm = 0.0
         self.iterations = 0
         self.available = [True] * 4
+        self.precise = False
         self._load_estimate: list[float] | None = None
         self._q = 0.0
         self._dfy = [0.0] * 4
@@ -227,7 +239,7 @@ class ControlAllocation:
                 s_y[i],
                 st.slip_speed_constant_spm,
                 slip[i],
-                st.slip_tolerance_mps,
+                st.precise_slip_tolerance_mps if self.precise else st.slip_tolerance_mps,
                 st.slip_max_iterations,
             )
             slip[i] = sx
@@ -253,6 +265,7 @@ class ControlAllocation:
         norm: list[float],
     ) -> float:
         st = self.settings
+        tol = st.precise_yaw_tolerance_nm if self.precise else st.yaw_tolerance_nm
         lo, hi = -q_max, q_max
         g_lo = g_hi = None
         # warm start: the previous lateral moment is the best guess of this one
@@ -265,7 +278,7 @@ class ControlAllocation:
             g = yaw - u_phi
             if abs(g) < abs(best_g):
                 best_q, best_g = q, g
-            if abs(g) < st.yaw_tolerance_nm:
+            if abs(g) < tol:
                 return q
             if g < 0:
                 lo, g_lo = q, g

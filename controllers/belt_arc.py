@@ -172,6 +172,7 @@ class BeltArc:
         body_accel: tuple[float, float] | None = None,
         hold: list[bool] | None = None,
         slip_filter_s: float | None = None,
+        accel_filter_s: float | None = None,
     ) -> list[float]:
         """Returns the motor torques tau_mi (4,), N m, for the allocated forces.
 
@@ -188,10 +189,12 @@ class BeltArc:
                 no torque: its error says nothing about its drive parameters); None: none.
             slip_filter_s: this period's slip-reference filter time constant, s; None: the
                 gains' ``slip_filter_s``.
+            accel_filter_s: this period's time constant of the slip reference's derivative
+                filter, s; None: the gains' ``accel_filter_s``.
         """
         gn, ts, r, k = self.gains, self.control_period_s, self._r, self._k
         c_th, k_r, w0 = gn.c_th_1ps, gn.k_r_nmsprad, gn.shaft_speed_scale_radps
-        filt = ts / (gn.accel_filter_s + ts)
+        filt = ts / ((gn.accel_filter_s if accel_filter_s is None else accel_filter_s) + ts)
         slip_gain = ts / ((gn.slip_filter_s if slip_filter_s is None else slip_filter_s) + ts)
         command = gn.accel_reference == "command" and body_accel is not None
         slip_f, slip_rate = self.slip_reference_mps, self._slip_rate
@@ -210,16 +213,18 @@ class BeltArc:
             else:
                 slip_f[i], slip_rate[i] = slip_mps[i], 0.0
             wd = (v_x + SIGMA[i] * self._half_b * omega + slip_f[i]) / r
+            if command:
+                # the chassis command's acceleration is known from the first step on
+                a_x, a_w = body_accel  # type: ignore[misc]
+                ref_acc[i] = (a_x + SIGMA[i] * self._half_b * a_w + slip_rate[i]) / r
             if self._started:
                 ref_a[i] += 0.5 * ts * (wd + ref_w[i])  # trapezoidal integral of thetadot_d
-                if command:
-                    a_x, a_w = body_accel  # type: ignore[misc]
-                    ref_acc[i] = (a_x + SIGMA[i] * self._half_b * a_w + slip_rate[i]) / r
-                else:
+                if not command:
                     ref_acc[i] += filt * ((wd - ref_w[i]) / ts - ref_acc[i])
             else:
                 ref_a[i] = angle_rad[i]
-                ref_acc[i] = 0.0
+                if not command:
+                    ref_acc[i] = 0.0
             ref_w[i] = wd
             if not check.update(i, angle_rad[i], wd, speed_radps[i]):
                 # Bad reading: feed-forward only, thetadot_d standing in for the measurement;

@@ -201,6 +201,7 @@ class CoordinatedArc(Controller):
         omega_slip = omega
         if fd.trusted_lateral_slip:
             omega_slip = omega + trust * (self.chassis.reference_yaw_rate_radps - omega)
+        alloc.precise = trust > 0
         force = alloc.allocate(u_x, u_phi, v_x, v_y, omega_slip, loads)
         if fd.model_trust.enabled:
             predicted = self.model_trust.predicted_lateral_accel(
@@ -216,9 +217,10 @@ class CoordinatedArc(Controller):
             speed = (obs.motor_speed_radps * self._inv_k).tolist()
         else:
             angle, speed = obs.wheel_angle_rad.tolist(), obs.wheel_speed_radps.tolist()
-        slip_filter = None
+        slip_filter = accel_filter = None
         if trust > 0 and fd.trusted_slip_filter:
             slip_filter = (1.0 - trust) * self.gains.belt.slip_filter_s
+            accel_filter = (1.0 - trust) * self.gains.belt.accel_filter_s
         tau = self.belt.step(
             force,
             alloc.slip_mps,
@@ -229,6 +231,7 @@ class CoordinatedArc(Controller):
             body_accel,
             lost if degraded else None,
             slip_filter,
+            accel_filter,
         )
         self.wheel_check.commanded(tau)
         return np.array(tau)
