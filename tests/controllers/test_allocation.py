@@ -168,3 +168,18 @@ def test_measured_loads_are_low_pass_filtered():
         loads = al.loads(step)
     assert loads[0] == pytest.approx(N0 * (2 - (1 - 0.01 / 0.21) ** 20), rel=1e-9)
     assert 1.55 * N0 < loads[0] < 1.70 * N0
+
+
+def test_precise_solves_the_yaw_moment_100x_tighter():
+    # a skid turn: the q solve stops below yaw_tolerance_nm (1e-2 N m; measured residual
+    # 5.1e-3), or below precise_yaw_tolerance_nm (1e-4; measured 2.9e-7) while precise is set
+    residuals = {}
+    for precise in (False, True):
+        al = ControlAllocation(AllocationSettings(), ROBOT)
+        al.precise = precise
+        al.allocate(10.0, -3.0, 1.0, 0.1, 0.4, [N0] * 4)
+        residuals[precise] = abs(al.yaw_residual_nm)
+        assert not al.yaw_saturated
+    assert 1e-3 < residuals[False] < 1e-2
+    assert residuals[True] < 1e-4
+    assert ControlAllocation(AllocationSettings(), ROBOT).precise is False

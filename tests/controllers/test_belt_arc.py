@@ -115,3 +115,17 @@ def test_torque_is_saturated_and_reported():
     tau = ctl.step([500.0] * 4, [0.0] * 4, 0.0, 0.0, [0.0] * 4, [0.0] * 4)
     assert tau == [rb.motor_torque_limit_nm] * 4
     assert ctl.saturated == [True] * 4
+
+
+def test_the_command_acceleration_feeds_forward_from_the_first_step():
+    # thetaddot_d = (vdot_x + sigma_i (b/2) omegadot) / r already at step 1 (it was 0 there,
+    # a start kick of J_eq thetaddot_d / k one step later); "measured" still starts at 0
+    rb = RobotParams()
+    ctl = BeltArc(BeltArcGains(), rb, T_S)
+    ctl.step([0.0] * 4, [0.0] * 4, 0.5, 0.0, [0.0] * 4, [20.0] * 4, (0.4, 2.0))
+    for i, sigma in enumerate((-1.0, 1.0, -1.0, 1.0)):
+        want = (0.4 + sigma * rb.track_m / 2 * 2.0) / rb.wheel_radius_m
+        assert ctl.reference_accel_radps2[i] == pytest.approx(want, rel=1e-12)
+    measured = BeltArc(BeltArcGains(accel_reference="measured"), rb, T_S)
+    measured.step([0.0] * 4, [0.0] * 4, 0.5, 0.0, [0.0] * 4, [20.0] * 4, (0.4, 2.0))
+    assert measured.reference_accel_radps2 == [0.0] * 4

@@ -82,15 +82,15 @@ def _s(plant, *sets):
 
 
 def test_on_the_reference_plant_it_trusts_the_model_and_tracks_far_better():
-    # measured 8 s: trust 1 from 1.8 s on; e_pos 6.6e-4 -> 1.2e-4 (full S e_y 5.3e-4 -> 6.7e-5)
+    # measured 8 s: trust 1 from 1.8 s on; e_pos 6.6e-4 -> 5.4e-5 (full S e_y 5.3e-4 -> 3.3e-5)
     on, off = (
         _s("reference"),
         _s("reference", "controller.gains.fidelity.model_trust.enabled=false"),
     )
     w = on.series["internals.model_trust"]
     assert w[:100].max() < 1.0 and w[300:].min() == 1.0
-    assert on.metrics["e_y_rms"] < 0.4 * off.metrics["e_y_rms"]
-    assert on.metrics["e_x_rms"] < 0.7 * off.metrics["e_x_rms"]
+    assert on.metrics["e_y_rms"] < 0.2 * off.metrics["e_y_rms"]
+    assert on.metrics["e_x_rms"] < 0.3 * off.metrics["e_x_rms"]
 
 
 @pytest.mark.slow
@@ -107,7 +107,7 @@ def test_on_mujoco_it_never_trusts_the_model_so_nothing_changes():
     ["trusted_lateral_slip=false", "lateral_feedforward=false", "trusted_slip_filter=false"],
 )
 def test_on_the_reference_plant_each_of_the_three_parts_helps(part):
-    # measured 8 s, e_pos RMS: all three 1.18e-4; without the lateral slips at omega_r 2.03e-4,
-    # without the lateral feed-forward 2.68e-4, with the 50 ms slip filter kept 2.05e-4
+    # measured 8 s, e_pos RMS: all three 5.4e-5; without the lateral slips at omega_r 1.12e-4,
+    # without the lateral feed-forward 2.26e-4, with the 50 ms slip filters kept 2.05e-4
     full = _s("reference").metrics["e_pos_rms"]
     assert _s("reference", f"controller.gains.fidelity.{part}").metrics["e_pos_rms"] > 1.5 * full
