@@ -59,14 +59,15 @@ class FidelitySettings:
             is what reaches the paper's S errors (docs/results.md). True: always on, in
             full; False: on only as far as ``model_trust`` trusts the tyre model.
         model_trust: the check of the tyre model against the measured lateral acceleration
-            (``controllers/model_trust.py``). Its weight w in [0, 1] moves three things from
+            (``controllers/model_trust.py``). Its weight w in [0, 1] moves four things from
             the sensor-noise-safe setting (w = 0, bit for bit the behaviour without the check)
             to the model-based one (w = 1): the allocation's lateral slips are taken at
             omega + w (omega_r - omega), omega_r the chassis reference yaw rate (the lateral-
             friction moment becomes a feed-forward and the tyres' own yaw damping is no longer
-            cancelled through the sampled loop), the lateral feed-forward is applied times w,
-            and the slip-reference filter's time constant is times (1 - w).
-        trusted_slip_filter: False: the slip-reference filter keeps its time constant
+            cancelled through the sampled loop); the lateral feed-forward is applied times w;
+            the slip-reference filter and its derivative filter have (1 - w) times their time
+            constants; the allocation solves to its ``precise_*`` tolerances.
+        trusted_slip_filter: False: the slip-reference filters keep their time constants
             whatever w (for the ablation).
         trusted_lateral_slip: False: the allocation's lateral slips stay at the measured
             omega whatever w (for the ablation).

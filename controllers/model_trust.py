@@ -12,9 +12,9 @@ weighted mean squares of the measurement and of the residual. The ratio
 
 gives the trust weight w = clip((distrust_ratio - R) / (distrust_ratio - trust_ratio), 0, 1).
 It starts at 0, with R at twice distrust_ratio (not trusted until shown). Measured on the S
-path: R about 0.34 (median) on the reference plant, about 4.6 on MuJoCo (its contact-point slip
-differs from the slip the sensors give by more than the tyre model's linear zone;
-docs/results.md).
+path: R 0.075 (median) on the reference plant, 4.7 on MuJoCo, never below 1.96 (its contact-
+point slip differs from the slip the sensors give by more than the tyre model's linear zone;
+docs/results.md); on the MuJoCo figure-eight the median is 1.14.
 """
 
 from __future__ import annotations
