@@ -199,6 +199,7 @@ class ChassisArc:
         self.error_m = (0.0, 0.0)
         self.sliding_mps = (0.0, 0.0)
         self.force_n = (0.0, 0.0)
+        self.reference_yaw_rate_radps = 0.0
 
     def reset(self) -> None:
         """Restores the initial estimates."""
@@ -206,6 +207,7 @@ class ChassisArc:
         self.error_m = (0.0, 0.0)
         self.sliding_mps = (0.0, 0.0)
         self.force_n = (0.0, 0.0)
+        self.reference_yaw_rate_radps = 0.0
         self.error_bounded = False
 
     def step(
@@ -219,6 +221,7 @@ class ChassisArc:
         adapt: bool = True,
         coupling_feedforward: bool = False,
         lateral_force_n: float | None = None,
+        lateral_weight: float = 1.0,
     ) -> tuple[float, float]:
         """Computes the chassis force and yaw moment for one control period.
 
@@ -236,6 +239,8 @@ class ChassisArc:
                 dynamics feed-forward along n: the reduced model reads J omegadot + (J / L)
                 vdot_y = u_phi, so u_phi -= (J / L) vdot_y with vdot_y = sum Fhat_yi / m -
                 omega v_x; None: none (the paper's law).
+            lateral_weight: the share of that feed-forward applied (the tyre-model trust of
+                ``controllers/model_trust.py``; 1: all of it).
 
         Returns:
             (u_x N, u_phi N m): total longitudinal force and total yaw moment to apply.
@@ -271,7 +276,7 @@ class ChassisArc:
         if coupling_feedforward:
             u_x -= th[0] * w * vy
         if lateral_force_n is not None:
-            u_phi -= (th[1] / L) * (lateral_force_n / th[0] - w * vx)
+            u_phi -= lateral_weight * (th[1] / L) * (lateral_force_n / th[0] - w * vx)
         if adapt:
             # eta = -Y^T s
             eta = (-y_m * hs, -y_j * ns, hs, 0.0, ns / L, -y_mr * ns)
@@ -279,4 +284,6 @@ class ChassisArc:
         self.error_m = (ex, ey)
         self.sliding_mps = (sx, sy)
         self.force_n = (u_x, u_phi)
+        # the yaw rate at which o_z would move along n as odot_r asks: n^T odot_z = v_y + L omega
+        self.reference_yaw_rate_radps = (nr1 - vy) / L
         return u_x, u_phi
