@@ -15,11 +15,13 @@
  *     one started at static if estimate is None) and the floored loads.
  * allocate(u_x, u_phi, v_y, omega, loads_n, weights, available, force, slip, lateral, dfy,
  *          dfdq, lateral_moment, mu, friction_clip, torque_bound, half_b, half_l, k_s,
- *          slip_tol, slip_max_iter, compensate, yaw_tol, max_iter)
+ *          slip_tol, slip_max_iter, compensate, yaw_tol, saturation_tol, max_iter)
  *     -> (bound, q, force_clipped, yaw_residual, yaw_saturated, wheel_saturated,
  *         lateral_moment, iterations)
  *     force, slip, lateral, dfy, dfdq (lists of 4) are updated in place as the Python methods
- *     update ControlAllocation's lists (slip is also the warm start); iterations 0: no q
+ *     update ControlAllocation's lists (slip is also the warm start); slip_tol and yaw_tol
+ *     are the solves' tolerances (the precise_* ones while ControlAllocation.precise is set),
+ *     saturation_tol the yaw_tolerance_nm of the yaw_saturated test; iterations 0: no q
  *     solve step ran (max_iterations 0), the attribute keeps its value. Squares are libm's
  *     pow(x, 2.0), as Python's x ** 2 (built with pow not replaced by x * x).
  */
@@ -96,7 +98,7 @@ static int inverse_slip_c(double f, double s_y, double k_s, int has_guess, doubl
 typedef struct {
     double alpha[4], bound[4], s_y[4], norm[4];
     double force[4], slip[4], lateral[4], dfy[4], dfdq[4];
-    double lateral_moment, half_b, half_l, k_s, slip_tol, yaw_tol;
+    double lateral_moment, half_b, half_l, k_s, slip_tol, yaw_tol, saturation_tol;
     long slip_max_iter, max_iter;
     int compensate;
 } Allocation;
@@ -268,8 +270,8 @@ static int py_divide(double a, double b, double *out) {
 /* ControlAllocation.allocate after its argument checks: see the module comment. */
 static PyObject *py_allocate(PyObject *module, PyObject *const *args, Py_ssize_t nargs) {
     (void)module;
-    if (nargs != 24) {
-        PyErr_Format(PyExc_TypeError, "allocate: need 24 arguments, got %zd", nargs);
+    if (nargs != 25) {
+        PyErr_Format(PyExc_TypeError, "allocate: need 25 arguments, got %zd", nargs);
         return NULL;
     }
     Allocation al;
@@ -288,8 +290,10 @@ static PyObject *py_allocate(PyObject *module, PyObject *const *args, Py_ssize_t
     al.slip_max_iter = PyLong_AsLong(args[20]);
     if (al.slip_max_iter == -1 && PyErr_Occurred()) return NULL;
     al.compensate = PyObject_IsTrue(args[21]);
-    if (al.compensate < 0 || get_double(args[22], &al.yaw_tol)) return NULL;
-    al.max_iter = PyLong_AsLong(args[23]);
+    if (al.compensate < 0 || get_double(args[22], &al.yaw_tol)
+        || get_double(args[23], &al.saturation_tol))
+        return NULL;
+    al.max_iter = PyLong_AsLong(args[24]);
     if (al.max_iter == -1 && PyErr_Occurred()) return NULL;
     PyObject *avail_seq = PySequence_Fast(args[6], "available");
     if (avail_seq == NULL) return NULL;
@@ -362,7 +366,7 @@ static PyObject *py_allocate(PyObject *module, PyObject *const *args, Py_ssize_t
     double yaw_moment = 0.0;
     for (int i = 0; i < 4; i++) yaw_moment += SIGMA[i] * al.half_b * al.force[i];
     double residual = yaw_moment + al.lateral_moment - u_phi;
-    int yaw_saturated = fabs(residual) > py_max(10 * al.yaw_tol, 1e-6);
+    int yaw_saturated = fabs(residual) > py_max(10 * al.saturation_tol, 1e-6);
     PyObject *bound = PyList_New(4), *saturated = PyList_New(4);
     if (bound == NULL || saturated == NULL) goto error;
     for (int i = 0; i < 4; i++) {

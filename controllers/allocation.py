@@ -373,10 +373,11 @@ class ControlAllocation:
                 self._half_b,
                 self._half_l,
                 st.slip_speed_constant_spm,
-                st.slip_tolerance_mps,
+                st.precise_slip_tolerance_mps if self.precise else st.slip_tolerance_mps,
                 st.slip_max_iterations,
                 st.compensate_lateral_friction,
-                st.yaw_tolerance_nm,
+                st.precise_yaw_tolerance_nm if self.precise else st.yaw_tolerance_nm,
+                st.yaw_tolerance_nm,  # the yaw_saturated test's, precise or not
                 st.max_iterations,
             )
             if iterations:

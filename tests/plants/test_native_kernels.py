@@ -181,12 +181,14 @@ STATE_NAMES = (
     ),
     st.booleans(),
     st.lists(st.booleans(), min_size=4, max_size=4),
+    st.booleans(),
 )
-def test_allocate_is_the_python_solve_on_random_demands(demands, compensate, available):
+def test_allocate_is_the_python_solve_on_random_demands(demands, compensate, available, precise):
     config = AllocationSettings(compensate_lateral_friction=compensate)
     pair = [ControlAllocation(config, ROBOT), ControlAllocation(config, ROBOT)]
     for al in pair:
         al.available = available
+        al.precise = precise
     for u_x, u_phi, v_y, omega, loads in demands:
         pair[0].allocate(u_x, u_phi, 0.0, v_y, omega, loads)
         with python_code():
