@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 import shutil
 import sysconfig
 
@@ -32,7 +33,8 @@ N0 = ROBOT.total_mass_kg * GRAVITY_MPS2 / 4
 
 
 def _compiler_present() -> bool:
-    compiler = (sysconfig.get_config_var("CC") or "cc").split()[0]
+    # the compiler setuptools builds with: $CC, else the one Python was built with
+    compiler = (os.environ.get("CC") or sysconfig.get_config_var("CC") or "cc").split()[0]
     return shutil.which(compiler) is not None
 
 
