@@ -98,6 +98,10 @@ def _import_foxglove() -> Any:
     return foxglove
 
 
+STOP_GRACE_S = 0.3
+"""How long a server with subscribers waits for its send queue before it stops, s."""
+
+
 class _Listener:
     """Notes each new subscription (called from the server's threads)."""
 
@@ -184,8 +188,16 @@ class LiveServer:
         return self
 
     def stop(self) -> None:
-        """Stops the server (idempotent); connected clients see it close."""
+        """Stops the server (idempotent); connected clients see it close.
+
+        With a client subscribed it first waits ``STOP_GRACE_S``: foxglove-sdk queues each
+        client's messages and sends them from a background task (its ``WebSocketServer``
+        docs, "Buffering"), so stopping at once can drop the run's last messages, its final
+        status on ``/events`` (tests/log/test_live.py missed it 2 times in 25 under load).
+        """
         if self._server is not None:
+            if self._listener.subscribed.is_set():
+                time.sleep(STOP_GRACE_S)
             self._server.stop()
             self._server = None
 
