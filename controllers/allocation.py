@@ -326,6 +326,7 @@ class ControlAllocation:
         v_y: float,
         omega: float,
         loads_n: list[float],
+        weights: tuple[float, float, float, float] | None = None,
     ) -> list[float]:
         """Returns F_xi* (4,), N, for the demanded force u_x N and yaw moment u_phi N m.
 
@@ -336,9 +337,13 @@ class ControlAllocation:
             v_y: body lateral speed, m/s.
             omega: yaw rate, rad/s.
             loads_n: Nhat_i (4,), N.
+            weights: W_i (4,) for this sample (the controller's trusted split); None: the
+                settings' ``weights``.
         """
         del v_x  # the lateral slip does not depend on it
         st = self.settings
+        if weights is None:
+            weights = st.weights
         if native is not None:
             # This method with _solve_q, _wheel_forces, _yaw and inverse_slip compiled,
             # operation for operation: the same numbers, bit for bit, about 3x faster (the
@@ -359,7 +364,7 @@ class ControlAllocation:
                 v_y,
                 omega,
                 loads_n,
-                st.weights,
+                weights,
                 self.available,
                 self.force_n,
                 self.slip_mps,
@@ -383,8 +388,7 @@ class ControlAllocation:
             if iterations:
                 self.iterations = iterations
             return self.force_n
-        w = st.weights
-        p = [loads_n[i] ** 2 / w[i] for i in range(4)]
+        p = [loads_n[i] ** 2 / weights[i] for i in range(4)]
         alpha = [
             p[0] / (p[0] + p[2]),
             p[1] / (p[1] + p[3]),

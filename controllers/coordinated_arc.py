@@ -71,6 +71,12 @@ class FidelitySettings:
             whatever w (for the ablation).
         trusted_lateral_slip: False: the allocation's lateral slips stay at the measured
             omega whatever w (for the ablation).
+        trusted_rear_weight: the allocation's rear weights are multiplied by
+            1 + w (this - 1) (the front ones stay): each side's force moves toward the front
+            wheels while the tyre model is trusted. On the reference plant 1.25 keeps the rear
+            axle's lateral grip through the S turns, so the body no longer slides out and
+            snaps back (torque TV 0.137 -> 0.047); from about 1.35 the S turns saturate
+            (docs/results.md). 1: the settings' weights whatever w.
     """
 
     tuned_feedback_nspm: tuple[float, float] | None = (400.0, 1200.0)
@@ -82,6 +88,7 @@ class FidelitySettings:
     model_trust: ModelTrustSettings = field(default_factory=ModelTrustSettings)
     trusted_slip_filter: bool = True
     trusted_lateral_slip: bool = True
+    trusted_rear_weight: float = 1.25
 
     def __post_init__(self) -> None:
         """Rejects a lateral_feedforward that is not true, false or "trusted"."""
@@ -89,6 +96,10 @@ class FidelitySettings:
             raise ConfigError(
                 "fidelity.lateral_feedforward: true, false or 'trusted', got "
                 f"{self.lateral_feedforward!r}"
+            )
+        if not self.trusted_rear_weight > 0:
+            raise ConfigError(
+                f"fidelity.trusted_rear_weight: must be > 0, got {self.trusted_rear_weight}"
             )
 
 
@@ -203,7 +214,12 @@ class CoordinatedArc(Controller):
         if fd.trusted_lateral_slip:
             omega_slip = omega + trust * (self.chassis.reference_yaw_rate_radps - omega)
         alloc.precise = trust > 0
-        force = alloc.allocate(u_x, u_phi, v_x, v_y, omega_slip, loads)
+        weights = None
+        if trust > 0 and fd.trusted_rear_weight != 1.0:
+            w0 = self.gains.allocation.weights
+            scale = 1.0 + trust * (fd.trusted_rear_weight - 1.0)
+            weights = (w0[0], w0[1], w0[2] * scale, w0[3] * scale)
+        force = alloc.allocate(u_x, u_phi, v_x, v_y, omega_slip, loads, weights)
         if fd.model_trust.enabled:
             predicted = self.model_trust.predicted_lateral_accel(
                 alloc.slip_mps, v_y, v_x, omega, alloc.mu, loads
