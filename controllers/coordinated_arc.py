@@ -72,11 +72,14 @@ class FidelitySettings:
         trusted_lateral_slip: False: the allocation's lateral slips stay at the measured
             omega whatever w (for the ablation).
         trusted_rear_weight: the allocation's rear weights are multiplied by
-            1 + w (this - 1) (the front ones stay): each side's force moves toward the front
-            wheels while the tyre model is trusted. On the reference plant 1.25 keeps the rear
-            axle's lateral grip through the S turns, so the body no longer slides out and
-            snaps back (torque TV 0.137 -> 0.047); from about 1.35 the S turns saturate
-            (docs/results.md). 1: the settings' weights whatever w.
+            1 + g (this - 1), g = clip((w - split_trust) / (1 - split_trust), 0, 1) (the front
+            ones stay): each side's force moves toward the front wheels while the tyre model
+            is trusted. On the reference plant 1.25 leaves the rear axle more of its lateral
+            grip through the S turns, so the body slides out less and does not snap back
+            (torque TV 0.137 -> 0.057, docs/results.md). 1: the settings' weights whatever w.
+        split_trust: the trust w from which the split above starts, in [0, 1). The split
+            bets on the model's lateral forces, so it waits for a high trust; 0.8 is above
+            the most MuJoCo's figure-eight reaches (0.77), so MuJoCo stays bit for bit.
     """
 
     tuned_feedback_nspm: tuple[float, float] | None = (400.0, 1200.0)
@@ -89,6 +92,7 @@ class FidelitySettings:
     trusted_slip_filter: bool = True
     trusted_lateral_slip: bool = True
     trusted_rear_weight: float = 1.25
+    split_trust: float = 0.8
 
     def __post_init__(self) -> None:
         """Rejects a lateral_feedforward that is not true, false or "trusted"."""
@@ -101,6 +105,8 @@ class FidelitySettings:
             raise ConfigError(
                 f"fidelity.trusted_rear_weight: must be > 0, got {self.trusted_rear_weight}"
             )
+        if not 0 <= self.split_trust < 1:
+            raise ConfigError(f"fidelity.split_trust: must be in [0, 1), got {self.split_trust}")
 
 
 @dataclass(frozen=True)
@@ -214,10 +220,11 @@ class CoordinatedArc(Controller):
         if fd.trusted_lateral_slip:
             omega_slip = omega + trust * (self.chassis.reference_yaw_rate_radps - omega)
         alloc.precise = trust > 0
-        weights = None
-        if trust > 0 and fd.trusted_rear_weight != 1.0:
+        weights = None  # below split_trust: the settings' weights, bit for bit
+        if trust > fd.split_trust and fd.trusted_rear_weight != 1.0:
+            share = min((trust - fd.split_trust) / (1.0 - fd.split_trust), 1.0)
+            scale = 1.0 + share * (fd.trusted_rear_weight - 1.0)
             w0 = self.gains.allocation.weights
-            scale = 1.0 + trust * (fd.trusted_rear_weight - 1.0)
             weights = (w0[0], w0[1], w0[2] * scale, w0[3] * scale)
         force = alloc.allocate(u_x, u_phi, v_x, v_y, omega_slip, loads, weights)
         if fd.model_trust.enabled:
