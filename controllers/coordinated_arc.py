@@ -76,7 +76,9 @@ class FidelitySettings:
             ones stay): each side's force moves toward the front wheels while the tyre model
             is trusted. On the reference plant 1.25 leaves the rear axle more of its lateral
             grip through the S turns, so the body slides out less and does not snap back
-            (torque TV 0.137 -> 0.057, docs/results.md). 1: the settings' weights whatever w.
+            (torque TV 0.137 -> 0.057, below kinematics' 0.062, docs/results.md), but a lost
+            wheel then costs 1.3-3.5x the path error, so the default is 1 (off): the settings'
+            weights whatever w.
         split_trust: the trust w from which the split above starts, in [0, 1). The split
             bets on the model's lateral forces, so it waits for a high trust; 0.8 is above
             the most MuJoCo's figure-eight reaches (0.77), so MuJoCo stays bit for bit.
@@ -91,7 +93,7 @@ class FidelitySettings:
     model_trust: ModelTrustSettings = field(default_factory=ModelTrustSettings)
     trusted_slip_filter: bool = True
     trusted_lateral_slip: bool = True
-    trusted_rear_weight: float = 1.25
+    trusted_rear_weight: float = 1.0
     split_trust: float = 0.8
 
     def __post_init__(self) -> None:
