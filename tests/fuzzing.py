@@ -18,8 +18,9 @@ from ssmr_mj import cli
 MAX_PEAK_BYTES = 300 * 1024 * 1024
 """Traced allocation peak one case may reach (a 1e9-run sweep needs gigabytes)."""
 
-DEADLINE_MS = 8000
-"""Longest a case may take (the slowest valid case is a short MuJoCo run, ~0.5 s)."""
+DEADLINE_MS = 30000
+"""Longest a case may take: a hang guard, not a speed bound (the slowest valid case is a short
+MuJoCo run, ~0.5 s; 8 s failed now and then on a 2-core machine loaded 6-8x)."""
 
 
 def run_cli(argv: Sequence[str]) -> tuple[int, str, str]:

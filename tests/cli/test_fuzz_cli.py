@@ -175,7 +175,7 @@ def test_any_command_line_ends_in_a_documented_way(argv):
     if argv[0] in ("batch", "paper") and not any(a.endswith(".toml") for a in argv):
         argv = [argv[0], "--help-me"]  # a real batch would run for minutes: keep it to parsing
     if argv[0] == "run":
-        # a whole default run costs about 8 s of CPU, the deadline itself; durations have
-        # their own pools in the two suites above
+        # a whole default run costs about 8 s of CPU, not a case's milliseconds; durations
+        # have their own pools in the two suites above
         argv = ["run", "--duration", "0.05", *argv[1:]]
     event(f"exit {check_outcome(argv)[0]}")

@@ -744,7 +744,7 @@ def _read_like_the_commands(path, fixed):
 
 @settings(
     max_examples=320,
-    deadline=2000,
+    deadline=10000,  # a hang guard (a damaged length must not make a reader spin)
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
 )
 @given(
