@@ -466,7 +466,8 @@ static PyMethodDef methods[] = {
 
 static struct PyModuleDef module_def = {
     PyModuleDef_HEAD_INIT, "_allocation_native",
-    "The control allocation's q solve, compiled (ssmr_mj.controllers.allocation).", -1, methods,
+    "ControlAllocation.allocate and its load filter, compiled (ssmr_mj.controllers.allocation).",
+    -1, methods,
     NULL, NULL, NULL, NULL,
 };
 

@@ -53,11 +53,12 @@ class FidelitySettings:
             into d_x (``ChassisArc.step``); it needs only measured speeds and helped on both
             plants (MuJoCo S e_x 5.8e-4 -> 5.2e-4, reference S 3.6e-4 -> 2.3e-4).
         lateral_feedforward: u_phi -= (J / L) vdot_y along n with vdot_y from the previous
-            allocation's sum Fhat_yi. Off by default: Fhat_yi comes from the controller's tyre
-            model, which on MuJoCo's contact is wrong by more than the term (S e_x 5.2e-4 ->
+            allocation's sum Fhat_yi. Fhat_yi comes from the controller's tyre model, which
+            on MuJoCo's contact is wrong by more than the term (always on: S e_x 5.2e-4 ->
             4.6e-3, torque TV x5); on the reference plant, whose tyres are that model, it
-            is what reaches the paper's S errors (docs/results.md). True: always on, in
-            full; False: on only as far as ``model_trust`` trusts the tyre model.
+            is what reaches the paper's S errors (docs/results.md). "trusted" (default): on
+            as far as ``model_trust`` trusts the tyre model; True: always on, in full;
+            False: off.
         model_trust: the check of the tyre model against the measured lateral acceleration
             (``controllers/model_trust.py``). Its weight w in [0, 1] moves four things from
             the sensor-noise-safe setting (w = 0, bit for bit the behaviour without the check)

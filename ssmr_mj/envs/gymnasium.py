@@ -69,6 +69,12 @@ class TrackingEnv(gymnasium.Env[dict[str, np.ndarray], np.ndarray]):
         Raises:
             ConfigError: a bad scenario, override or option (one line).
         """
+        # the render options first: they are refused before a plant is built
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ConfigError(f"render_mode: None or 'rgb_array', got {render_mode!r}")
+        width, height = render_size
+        if not (0 < width <= 4096 and 0 < height <= 4096):
+            raise ConfigError(f"render_size: (width, height) in px, 1-4096, got {render_size}")
         self.task = TrackingTask(
             scenario,
             overrides=overrides,
@@ -76,13 +82,8 @@ class TrackingEnv(gymnasium.Env[dict[str, np.ndarray], np.ndarray]):
             residual_limit_nm=residual_limit_nm,
             max_error_m=max_error_m,
         )
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ConfigError(f"render_mode: None or 'rgb_array', got {render_mode!r}")
         if render_mode is not None and self.task.scenario.plant != "mujoco":
             raise ConfigError("render_mode: the reference plant has no MuJoCo model to draw")
-        width, height = render_size
-        if not (0 < width <= 4096 and 0 < height <= 4096):
-            raise ConfigError(f"render_size: (width, height) in px, 1-4096, got {render_size}")
         self.render_mode = render_mode
         self._render_size = (int(width), int(height))
         self._view: RobotView | None = None

@@ -22,8 +22,8 @@ Per control period (docs/logging.md has the schemas and units):
 
 Every number is written as the shortest text that reads back to the same float64 (orjson).
 ``/replay`` is the runner's record row as one base64 string of little-endian float64: it is
-what lets ``ssmr replay --metrics`` give the run's metrics bit for bit and re-score a run 50x
-faster than it ran;
+what lets ``ssmr replay --metrics`` give the run's metrics bit for bit and re-score a run
+without simulating it (about 24x faster, whole process: docs/performance.md);
 ``/state`` (exact, 1 Hz and at the end) restarts the simulation for ``--verify``.
 """
 
@@ -564,7 +564,8 @@ class RunRecorder:
             else:
                 xs, ys, heights = height_grid(terrain)
         else:  # a planar plant drives on flat ground: draw it under the path, 1 m around
-            lo, hi = path.min(axis=0) - PLANAR_GROUND_MARGIN_M, path.max(axis=0) + 1.0
+            margin = PLANAR_GROUND_MARGIN_M
+            lo, hi = path.min(axis=0) - margin, path.max(axis=0) + margin
             xs, ys, heights = np.array([lo[0], hi[0]]), np.array([lo[1], hi[1]]), np.zeros((2, 2))
         self.log.log_terrain(0, xs, ys, heights)
         self.log.log_path(0, np.column_stack((path, z)))

@@ -116,7 +116,9 @@ def path_metrics(
     offsets = np.arange(-_COARSE_STRIDE, _COARSE_STRIDE)
     dist = np.empty(len(tracked))
     covered = np.zeros(n_seg, bool)
-    grid = _VertexGrid(coarse_x, coarse_y, float(np.max(steps_between(coarse))))
+    # cells as large as the widest coarse spacing: a point on the path has a vertex that near
+    spacing = np.linalg.norm(np.diff(coarse, axis=0), axis=1)
+    grid = _VertexGrid(coarse_x, coarse_y, float(np.max(spacing)) if spacing.size else 0.0)
     for lo in range(0, len(tracked), 1024):  # chunks: memory stays (1024 x coarse vertices)
         p = tracked[lo : lo + 1024]
         near = grid.nearest(p) * _COARSE_STRIDE
@@ -128,11 +130,6 @@ def path_metrics(
         covered[cand[d <= tolerance_m]] = True
     seg_len = np.sqrt(seg2)
     return dist, float(np.sum(seg_len[covered]) / np.sum(seg_len))
-
-
-def steps_between(points: np.ndarray) -> np.ndarray:
-    """Returns the distances between consecutive points (k, 2) -> (k - 1,), m."""
-    return np.linalg.norm(np.diff(points, axis=0), axis=1) if len(points) > 1 else np.zeros(1)
 
 
 def _squared_distances(p: np.ndarray, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
@@ -160,6 +157,8 @@ class _VertexGrid:
 
     def __init__(self, xs: np.ndarray, ys: np.ndarray, cell_m: float) -> None:
         self.xs, self.ys = xs, ys
+        # one vertex at infinity past the end: what the table's empty slots point to
+        self._padded_x, self._padded_y = np.r_[xs, np.inf], np.r_[ys, np.inf]
         self.cell = max(cell_m, 1e-9)
         self.x0, self.y0 = float(np.min(xs)) - self.cell, float(np.min(ys)) - self.cell
         ix, iy = self._cells(xs, ys)
@@ -190,8 +189,8 @@ class _VertexGrid:
         ix, iy = np.clip(ix, 1, self.nx - 2), np.clip(iy, 1, self.ny - 2)
         keys = [(ix + di) * self.ny + (iy + dj) for di in (-1, 0, 1) for dj in (-1, 0, 1)]
         cand = np.concatenate([self.table[k] for k in keys], axis=1)  # (m, 9 K), pad = len
-        xs, ys = np.r_[self.xs, np.inf], np.r_[self.ys, np.inf]
-        dx, dy = p[:, 0, None] - xs[cand], p[:, 1, None] - ys[cand]
+        dx = p[:, 0, None] - self._padded_x[cand]
+        dy = p[:, 1, None] - self._padded_y[cand]
         d2 = dx * dx + dy * dy
         best = np.min(d2, axis=1)
         # the lowest index among the candidates at the smallest distance

@@ -226,8 +226,11 @@ def test_an_interrupted_ray_batch_stops_its_tasks_and_resumes(tmp_path, ray_head
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["status"] == "interrupted" and manifest["backend"] == "ray"
     assert not (out / "results.csv").exists()
-    # the cancelled tasks write nothing more: the folder stays as the driver left it
+    # the runs in flight are stopped (cancelled, and Ray ends a dead driver's tasks anyway):
+    # nothing writes into the folder any more, not even their own logs
+    left = {p: p.stat().st_size for p in out.rglob("*") if p.is_file()}
     time.sleep(3.0)
+    assert {p: p.stat().st_size for p in out.rglob("*") if p.is_file()} == left
     assert json.loads((out / "manifest.json").read_text()) == manifest
     result = subprocess.run(
         [*argv, "--resume"],

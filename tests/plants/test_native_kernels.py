@@ -1,9 +1,10 @@
 """The compiled kernels (setup.py) give the Python code's numbers, bit for bit.
 
 ``ssmr_mj.plants._reference_native`` runs the reference plant's control period and
-``ssmr_mj.controllers._allocation_native`` the allocation's q solve; each module falls back
-to its Python code when the kernel could not be built. Both paths must give the same bytes:
-on real closed-loop runs (both plants) and on random inputs, saturated ones included.
+``ssmr_mj.controllers._allocation_native`` the allocation (allocate, the load filter); each
+module falls back to its Python code when the kernel could not be built. Both paths must give
+the same bytes: on real closed-loop runs (both plants) and on random inputs, saturated ones
+included.
 """
 
 from __future__ import annotations
