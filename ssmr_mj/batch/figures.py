@@ -24,11 +24,13 @@ controller, variant, x and value, the facets, the legend), for checking and for 
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
+import re
 import textwrap
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -59,16 +61,17 @@ _LABEL_KEYS = ("scenario", "controller")
 """Labels that are not dimensions: the figure's own layout (files, x axis, colour)."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class FigureRun:
-    """One run as the figures see it.
+    """One run as the figures see it (the driver holds one per run until the figures are drawn).
 
     Attributes:
         run_id: its id.
         scenario: the scenario's name.
         controller: the controller's name.
         dims: its sweep and draw labels (key path -> value), as the batch table has them.
-        setting: what the scenario sets that a reader needs (plant, terrain, seed, length).
+        setting: what the scenario sets that a reader needs (plant, terrain, seed, length, L),
+            less what ``dims`` holds; runs with the same setting share one dict.
         status: the record's status.
         metrics: the record's metrics.
     """
@@ -102,17 +105,28 @@ def scenario_setting(scenario: Scenario) -> dict[str, str]:
     }
 
 
+@functools.lru_cache(maxsize=1024)
+def _shared_setting(items: tuple[tuple[str, str], ...]) -> dict[str, str]:
+    """Returns one dict per distinct setting, shared by the runs that have it (read only)."""
+    return dict(items)
+
+
 def figure_runs(tasks: Sequence[RunTask], records: Sequence[dict[str, Any]]) -> list[FigureRun]:
     """Returns the batch's runs (in table order) with what the figures need of them."""
     runs = []
     for task, record in zip(tasks, records, strict=True):
+        dims = {k: v for k, v in task.labels.items() if k not in _LABEL_KEYS}
         runs.append(
             FigureRun(
                 run_id=task.run_id,
                 scenario=str(task.labels.get("scenario", task.scenario.name)),
                 controller=str(task.labels.get("controller", task.scenario.controller.name)),
-                dims={k: v for k, v in task.labels.items() if k not in _LABEL_KEYS},
-                setting=scenario_setting(task.scenario),
+                dims=dims,
+                setting=_shared_setting(
+                    tuple(
+                        (k, v) for k, v in scenario_setting(task.scenario).items() if k not in dims
+                    )
+                ),
                 status=str(record.get("status", "failed")),
                 metrics=dict(record.get("metrics") or {}),
             )
@@ -411,14 +425,11 @@ def _draw_panel(
             missing.append({"run_id": run.run_id, "value": value if drawable else None})
             continue
         groups.setdefault((run.scenario, run.controller, lay.variant_of(run)), []).append(run)
-    points = []
+    points = PanelPoints(metric)
     for (_, controller, variant), members in groups.items():
         x0 = x_of(members[0])
         values = [float(run.metrics[metric]) for run in members]
-        # deterministic jitter, so that draws on one spot stay apart
-        offsets = [((k * 0.618) % 1.0 - 0.5) * var_w * 0.7 for k in range(len(values))]
-        if len(values) == 1:
-            offsets = [0.0]
+        xs = _spot_xs(x0, len(members), var_w)
         marker, filled = _marker(variant)
         if len(values) >= 3:
             ax.boxplot(
@@ -430,7 +441,7 @@ def _draw_panel(
                 medianprops={"color": colour[controller]},
             )
         ax.scatter(
-            [x0 + o for o in offsets],
+            xs,
             values,
             s=22,
             marker=marker,
@@ -439,18 +450,65 @@ def _draw_panel(
             alpha=0.85,
             gid=f"{controller}|{variant}",
         )
-        for run, offset, value in zip(members, offsets, values, strict=True):
-            points.append(
-                {
+        points.add_spot(members, controller, variant, x0, var_w)
+    return {"points": points, "not_completed": not_completed, "missing": missing}
+
+
+def _spot_xs(x0: float, count: int, var_w: float) -> list[float]:
+    """Returns the x of each of ``count`` points on the spot at ``x0``.
+
+    A deterministic jitter, so that draws on one spot stay apart.
+    """
+    offsets = (
+        [((k * 0.618) % 1.0 - 0.5) * var_w * 0.7 for k in range(count)] if count > 1 else [0.0]
+    )
+    return [x0 + o for o in offsets]
+
+
+class PanelPoints(Sequence[dict[str, Any]]):
+    """A panel's points, read as the sidecar's rows: a dict per point, made when read.
+
+    Rows have run_id, scenario, controller, variant, x and value. A dict per point held cost
+    the driver ~260 B, four points a run:
+    this holds each spot's runs and where it is drawn, and derives x and value as drawn.
+    """
+
+    def __init__(self, metric: str) -> None:
+        self._metric = metric
+        self._spots: list[tuple[Sequence[FigureRun], str, int, float, float]] = []
+        self._count = 0
+
+    def add_spot(
+        self, members: Sequence[FigureRun], controller: str, variant: int, x0: float, var_w: float
+    ) -> None:
+        """Appends the points of one spot: its runs in order, drawn at ``_spot_xs(x0, ...)``."""
+        self._spots.append((members, controller, variant, x0, var_w))
+        self._count += len(members)
+
+    def __len__(self) -> int:
+        return self._count
+
+    def __getitem__(self, index: int) -> dict[str, Any]:  # type: ignore[override]
+        if not -self._count <= index < self._count:
+            raise IndexError(index)
+        index %= self._count
+        for k, row in enumerate(self):
+            if k == index:
+                return row
+        raise AssertionError("unreachable")
+
+    def __iter__(self) -> Iterator[dict[str, Any]]:
+        for members, controller, variant, x0, var_w in self._spots:
+            xs = _spot_xs(x0, len(members), var_w)
+            for run, x in zip(members, xs, strict=True):
+                yield {
                     "run_id": run.run_id,
                     "scenario": run.scenario,
                     "controller": controller,
                     "variant": variant,
-                    "x": x0 + offset,
-                    "value": value,
+                    "x": x,
+                    "value": float(run.metrics[self._metric]),
                 }
-            )
-    return {"points": points, "not_completed": not_completed, "missing": missing}
 
 
 def _save(fig: Any, sidecar: dict[str, Any], path: Path) -> Path:
@@ -460,12 +518,31 @@ def _save(fig: Any, sidecar: dict[str, Any], path: Path) -> Path:
     fig.savefig(part, dpi=110)
     plt.close(fig)
     os.replace(part, path)
-    # Streamed into the file: an indented dump of a large batch's points built as one string
-    # (and its chunks) took ~10 kB a run of the driver's memory.
+    # The points are streamed into the file a row at a time: an indented dump of a large
+    # batch's points built as one string (and its chunks) took ~10 kB a run of the driver's
+    # memory. The rest is dumped with a placeholder in each panel's place for its points.
+    panels = sidecar["panels"]
+    skeleton = {
+        **sidecar,
+        "panels": [{**p, "points": f"{_POINTS_MARK}{i}"} for i, p in enumerate(panels)],
+    }
+    text = json.dumps(skeleton, indent=1, allow_nan=False, default=str)
+    pieces = re.split(re.escape(json.dumps(_POINTS_MARK)[:-1]) + r'(\d+)"', text)
     with atomic_file(path.with_suffix(".json")) as handle:
-        json.dump(sidecar, handle, indent=1, allow_nan=False, default=str)
+        handle.write(pieces[0])
+        for number, after in zip(pieces[1::2], pieces[2::2], strict=True):
+            handle.write("[")
+            for k, row in enumerate(panels[int(number)]["points"]):
+                handle.write(",\n" if k else "\n")
+                handle.write(json.dumps(row, allow_nan=False))
+            handle.write("\n]" if panels[int(number)]["points"] else "]")
+            handle.write(after)
         handle.write("\n")
     return path
+
+
+_POINTS_MARK = "\u0000points:"
+"""Stands for a panel's points in the sidecar's skeleton (no label holds a NUL)."""
 
 
 def write_figures(

@@ -11,6 +11,7 @@ from ssmr_mj.batch import expand_batch, load_batch, run_batch
 from ssmr_mj.batch.figures import (
     FIGURE_METRICS,
     MAX_VARIANTS,
+    _save,
     comparison_figure,
     figure_runs,
     layout,
@@ -203,6 +204,21 @@ def test_run_batch_writes_a_figure_per_scenario_whose_points_are_results_csv(tmp
             4 * len(FIGURE_METRICS) if name.startswith("scenario-") else 8
         )
     assert not list(plots.glob("*.part*"))
+
+
+def test_the_written_sidecar_is_exactly_what_was_drawn(swept, tmp_path):
+    # The points are streamed into the file row by row (the driver keeps no dict per point):
+    # the file must parse to the same data as the sidecar, diverged runs and draws included.
+    batch, tasks, records, _ = swept
+    runs = figure_runs(tasks, records)
+    fig, sidecar = comparison_figure(runs, FIGURE_METRICS, title="t", draw_keys=["draw"])
+    written = _save(fig, sidecar, tmp_path / "all.png")
+    expected = json.loads(json.dumps(sidecar, default=list))
+    assert json.loads(written.with_suffix(".json").read_text()) == expected
+    assert sum(len(p["points"]) for p in expected["panels"]) == (len(runs) - 1) * 4
+    assert any(p["not_completed"] for p in expected["panels"])
+    point = expected["panels"][0]["points"][-1]
+    assert sidecar["panels"][0]["points"][-1] == point  # indexing reads the same rows
 
 
 def test_write_figures_of_nothing_writes_nothing(tmp_path):
