@@ -29,6 +29,7 @@ import json
 import math
 import os
 import re
+import sys
 import textwrap
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
@@ -127,8 +128,9 @@ def figure_runs(tasks: Sequence[RunTask], records: Sequence[dict[str, Any]]) -> 
                         (k, v) for k, v in scenario_setting(task.scenario).items() if k not in dims
                     )
                 ),
-                status=str(record.get("status", "failed")),
-                metrics=dict(record.get("metrics") or {}),
+                # interned: the records' decoded keys and status are new strings per run
+                status=sys.intern(str(record.get("status", "failed"))),
+                metrics={sys.intern(k): v for k, v in (record.get("metrics") or {}).items()},
             )
         )
     return runs
