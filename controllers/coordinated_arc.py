@@ -9,6 +9,7 @@ inertia is compensated at the lowest level (the J_eq thetaddot_d term of the bel
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -74,15 +75,23 @@ class FidelitySettings:
             omega whatever w (for the ablation).
         trusted_rear_weight: the allocation's rear weights are multiplied by
             1 + g (this - 1), g = clip((w - split_trust) / (1 - split_trust), 0, 1) (the front
-            ones stay): each side's force moves toward the front wheels while the tyre model
-            is trusted. On the reference plant 1.25 leaves the rear axle more of its lateral
-            grip through the S turns, so the body slides out less and does not snap back
-            (torque TV 0.137 -> 0.057, below kinematics' 0.062, docs/results.md), but a lost
-            wheel then costs 1.3-3.5x the path error, so the default is 1 (off): the settings'
-            weights whatever w.
+            ones stay), while all four wheels work: each side's force moves toward the front
+            wheels while the tyre model is trusted. On the reference plant 1.25 leaves the
+            rear axle more of its lateral grip through the S turns, so the body does not
+            slide out and snap back (torque TV 0.137 -> 0.057, below kinematics' 0.062,
+            docs/results.md). With a wheel lost the split is dropped (it redistributes
+            between two wheels per side). 1: the settings' weights whatever w.
         split_trust: the trust w from which the split above starts, in [0, 1). The split
             bets on the model's lateral forces, so it waits for a high trust; 0.8 is above
             the most MuJoCo's figure-eight reaches (0.77), so MuJoCo stays bit for bit.
+        fault_trust_hold: a wheel found lost while the tyre model was trusted (w above
+            ``split_trust`` in the period before the detector's first low reading) keeps that
+            w while the wheel is lost, and the governor may slow to its ``trusted_min_scale``.
+            The residual jump at the fault is the lost wheel's (its torque, hence its slip,
+            is not what the model was given), which the detector has explained; the other
+            three tyres are the model they were. Without it the check drops w to 0 at the
+            fault and the model-based terms switch off while the body recovers (the split's
+            lost-wheel costs, docs/results.md). False: the check's own w throughout.
     """
 
     tuned_feedback_nspm: tuple[float, float] | None = (400.0, 1200.0)
@@ -94,8 +103,9 @@ class FidelitySettings:
     model_trust: ModelTrustSettings = field(default_factory=ModelTrustSettings)
     trusted_slip_filter: bool = True
     trusted_lateral_slip: bool = True
-    trusted_rear_weight: float = 1.0
+    trusted_rear_weight: float = 1.25
     split_trust: float = 0.8
+    fault_trust_hold: bool = True
 
     def __post_init__(self) -> None:
         """Rejects a lateral_feedforward that is not true, false or "trusted"."""
@@ -189,20 +199,39 @@ class CoordinatedArc(Controller):
             context.control_period_s,
         )
         self.governor = ReferenceGovernor(g.governor)
+        # the trust w used in the last detect_periods steps, and the w held through a fault
+        self._recent_trust: deque[float] = deque(maxlen=g.wheel_check.detect_periods)
+        self._fault_trust: float | None = None
 
     def step(self, t: float, obs: Observation) -> np.ndarray:
         """Returns (4,) motor torques, N m (fl, fr, rl, rr) for the observation at t s."""
         if self._ctx is None:
             raise RuntimeError("CoordinatedArc.step before reset")
         alloc, fd = self.allocation, self.gains.fidelity
+        detections = self.wheel_check.detections
         lost = self.wheel_check.update(obs.motor_torque_nm.tolist())
         degraded = any(lost)
         alloc.available = [not x for x in lost]
-        pos, vel, acc = self.governor.sample(self._ctx.trajectory, t, self._saturated, degraded)
+        trust = self.model_trust.weight
+        if not degraded:
+            self._fault_trust = None
+        elif self.wheel_check.detections > detections and self._fault_trust is None:
+            # the w of the period before the detector's first low reading: the fault's own
+            # residual has not reached it
+            before = self._recent_trust[0] if self._recent_trust else 0.0
+            if fd.fault_trust_hold and before > fd.split_trust:
+                self._fault_trust = before
+        floor = None
+        if self._fault_trust is not None:
+            trust = max(trust, self._fault_trust)
+            floor = self.gains.governor.trusted_min_scale
+        self._recent_trust.append(trust)
+        pos, vel, acc = self.governor.sample(
+            self._ctx.trajectory, t, self._saturated, degraded, floor
+        )
         # the previous allocation's saturation: this step's cannot be known before u is made
         self.adaptation_frozen = fd.freeze_on_saturation and self._saturated
         v_x, v_y, omega = obs.body_velocity.tolist()
-        trust = self.model_trust.weight
         lff = fd.lateral_feedforward
         weight = trust if lff == "trusted" else (1.0 if lff is True else 0.0)
         lateral = sum(alloc.lateral_force_n) if weight > 0 else None
@@ -223,8 +252,8 @@ class CoordinatedArc(Controller):
         if fd.trusted_lateral_slip:
             omega_slip = omega + trust * (self.chassis.reference_yaw_rate_radps - omega)
         alloc.precise = trust > 0
-        weights = None  # below split_trust: the settings' weights, bit for bit
-        if trust > fd.split_trust and fd.trusted_rear_weight != 1.0:
+        weights = None  # below split_trust or a wheel lost: the settings' weights, bit for bit
+        if trust > fd.split_trust and fd.trusted_rear_weight != 1.0 and not degraded:
             share = min((trust - fd.split_trust) / (1.0 - fd.split_trust), 1.0)
             scale = 1.0 + share * (fd.trusted_rear_weight - 1.0)
             w0 = self.gains.allocation.weights

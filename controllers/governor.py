@@ -36,12 +36,20 @@ class GovernorSettings:
         slow_rate_1ps: how fast rho falls while the allocation saturates, 1/s.
         recover_rate_1ps: how fast rho returns to 1 otherwise, 1/s.
         min_scale: the lowest rho (the reference never stops).
+        trusted_min_scale: the lowest rho while the controller keeps trusting its tyre model
+            through a wheel fault (``FidelitySettings.fault_trust_hold``). That model's lateral
+            force is S_f(a) = (2/pi) atan(k_s a): linear in the slip below 1/k_s = 11 mm/s,
+            Coulomb above. The S path asks for up to 0.57 rad/s, so at rho = 0.1 the axles'
+            lateral slip (l/2) rho omega_r reaches 17 mm/s and the friction moment the three
+            wheels must beat is 63% of its Coulomb value; at 0.02 it is 3.4 mm/s and 19%, which
+            leaves the three wheels the yaw authority to follow the turn (docs/results.md).
     """
 
     mode: str = "on_fault"
     slow_rate_1ps: float = 2.0
     recover_rate_1ps: float = 0.3
     min_scale: float = 0.1
+    trusted_min_scale: float = 0.02
 
     def __post_init__(self) -> None:
         """Rejects an unknown mode, non-positive rates and a scale outside (0, 1]."""
@@ -52,6 +60,10 @@ class GovernorSettings:
             raise ConfigError("governor: slow_rate_1ps and recover_rate_1ps must be > 0")
         if not 0 < self.min_scale <= 1:
             raise ConfigError(f"governor.min_scale: must be in (0, 1], got {self.min_scale}")
+        if not 0 < self.trusted_min_scale <= 1:
+            raise ConfigError(
+                f"governor.trusted_min_scale: must be in (0, 1], got {self.trusted_min_scale}"
+            )
 
 
 class ReferenceGovernor:
@@ -75,7 +87,12 @@ class ReferenceGovernor:
         self._last_t: float | None = None
 
     def sample(
-        self, trajectory: Trajectory, t: float, saturated: bool, degraded: bool
+        self,
+        trajectory: Trajectory,
+        t: float,
+        saturated: bool,
+        degraded: bool,
+        min_scale: float | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Returns (o_d, odot_d, oddot_d) of the governed reference at time ``t``.
 
@@ -84,13 +101,15 @@ class ReferenceGovernor:
             t: time, s.
             saturated: the previous allocation clipped a force or missed the yaw moment.
             degraded: a wheel is lost (the "on_fault" mode slows only then).
+            min_scale: the lowest rho for this step; None: the settings' ``min_scale``.
         """
         st = self.settings
+        floor = st.min_scale if min_scale is None else min_scale
         if self._last_t is not None:
             dt = t - self._last_t
             slow = saturated and (st.mode == "always" or (st.mode == "on_fault" and degraded))
             rate = -st.slow_rate_1ps if slow else st.recover_rate_1ps
-            new = min(max(self.scale + rate * dt, st.min_scale), 1.0)
+            new = min(max(self.scale + rate * dt, floor), 1.0)
             self.scale_rate_1ps = (new - self.scale) / dt if dt > 0 else 0.0
             # tau advances by the mean rho over the step; lag grows by what it misses
             self.lag_s += (1.0 - 0.5 * (self.scale + new)) * dt
