@@ -107,7 +107,12 @@ def test_on_mujoco_it_never_trusts_the_model_so_nothing_changes():
     ["trusted_lateral_slip=false", "lateral_feedforward=false", "trusted_slip_filter=false"],
 )
 def test_on_the_reference_plant_each_of_the_three_parts_helps(part):
-    # measured 8 s, e_pos RMS: all three 5.4e-5; without the lateral slips at omega_r 1.12e-4,
-    # without the lateral feed-forward 2.26e-4, with the 50 ms slip filters kept 2.05e-4
-    full = _s("reference").metrics["e_pos_rms"]
-    assert _s("reference", f"controller.gains.fidelity.{part}").metrics["e_pos_rms"] > 1.5 * full
+    # measured 8 s, e_pos RMS, without the front/rear split (trusted_rear_weight 1): all three
+    # 5.4e-5; without the lateral slips at omega_r 1.12e-4, without the lateral feed-forward
+    # 2.26e-4, with the 50 ms slip filters kept 2.05e-4. With the split (the default) the
+    # lateral slips no longer matter (4.85e-5 -> 5.0e-5; the other two 9.2e-5, 1.0e-4):
+    # docs/results.md, the ablation
+    no_split = "controller.gains.fidelity.trusted_rear_weight=1.0"
+    full = _s("reference", no_split).metrics["e_pos_rms"]
+    part_off = _s("reference", no_split, f"controller.gains.fidelity.{part}")
+    assert part_off.metrics["e_pos_rms"] > 1.5 * full

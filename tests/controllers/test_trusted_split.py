@@ -1,9 +1,9 @@
 """The trusted front/rear split: what it does to the allocation and to the torque variation.
 
-``fidelity.trusted_rear_weight`` (docs/controllers.md, "Fidelity"; off by default, 1.25 here)
-moves each side's force toward the front wheels once the tyre model is trusted. Bounds sit
-between the figures measured with it and without it (or with the split reversed or doubled),
-so a sign error or a factor of two fails.
+``fidelity.trusted_rear_weight`` (docs/controllers.md, "Fidelity"; 1.25 by default) moves each
+side's force toward the front wheels once the tyre model is trusted. Bounds sit between the
+figures measured with it and without it (or with the split reversed or doubled), so a sign
+error or a factor of two fails.
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ def _metrics(plant: str, trajectory: str, controller: str, *sets: str) -> dict[s
     return outcome.result.metrics
 
 
-SPLIT = "controller.gains.fidelity.trusted_rear_weight=1.25"
+OFF = "controller.gains.fidelity.trusted_rear_weight=1.0"
 
 
 def _reference_s(*sets: str) -> dict[str, float]:
@@ -72,7 +72,7 @@ def _reference_s(*sets: str) -> dict[str, float]:
 def test_on_the_reference_s_the_split_brings_the_torque_variation_below_kinematics():
     # measured: TV 0.057 (without the split 0.137, reversed 0.8: 1.4, doubled 1.5: 0.077),
     # kinematics 0.062; e_x / e_y 2.7e-5 / 2.4e-5 (without 3.2e-5 / 3.3e-5)
-    on, off = _reference_s(SPLIT), _reference_s()
+    on, off = _reference_s(), _reference_s(OFF)
     kinematics = _metrics("reference", "s", "kinematic_pid")
     assert on["torque_tv_per_s"] < kinematics["torque_tv_per_s"]
     assert on["torque_tv_per_s"] < 0.5 * off["torque_tv_per_s"]
@@ -86,8 +86,8 @@ def test_on_the_reference_s_the_split_brings_the_torque_variation_below_kinemati
 
 def test_on_the_reference_figure_eight_the_torque_varies_less_than_kinematics():
     # measured over the full period: 0.00439 (without the split 0.00469), kinematics 0.00449
-    on = _metrics("reference", "figure8", "coordinated_arc", SPLIT)
-    off = _metrics("reference", "figure8", "coordinated_arc")
+    on = _metrics("reference", "figure8", "coordinated_arc")
+    off = _metrics("reference", "figure8", "coordinated_arc", OFF)
     kinematics = _metrics("reference", "figure8", "kinematic_pid")
     assert on["torque_tv_per_s"] < kinematics["torque_tv_per_s"] < off["torque_tv_per_s"]
     assert on["e_x_rms"] < 1.87e-3 and on["e_y_rms"] < 1.81e-3
@@ -100,6 +100,6 @@ def test_on_mujoco_the_split_never_starts_so_nothing_changes():
     def figure8(*sets):
         return _metrics("mujoco", "figure8", "coordinated_arc", *sets)
 
-    assert figure8(SPLIT) == figure8()
+    assert figure8(OFF) == figure8()
     # the check can fail: started at any trust, the split changes the run
-    assert figure8(SPLIT, "controller.gains.fidelity.split_trust=0.0") != figure8()
+    assert figure8("controller.gains.fidelity.split_trust=0.0") != figure8()
