@@ -109,7 +109,8 @@ class ReferenceGovernor:
             dt = t - self._last_t
             slow = saturated and (st.mode == "always" or (st.mode == "on_fault" and degraded))
             rate = -st.slow_rate_1ps if slow else st.recover_rate_1ps
-            new = min(max(self.scale + rate * dt, floor), 1.0)
+            # a floor raised above rho (a lowered one lifted) stops the fall but does not jump
+            new = min(max(self.scale + rate * dt, min(floor, self.scale)), 1.0)
             self.scale_rate_1ps = (new - self.scale) / dt if dt > 0 else 0.0
             # tau advances by the mean rho over the step; lag grows by what it misses
             self.lag_s += (1.0 - 0.5 * (self.scale + new)) * dt

@@ -42,6 +42,12 @@ def test_the_governor_floor_can_be_lowered_for_one_step_and_stays_the_settings_o
         low.sample(traj, k * TS, saturated=True, degraded=True, min_scale=st.trusted_min_scale)
         plain.sample(traj, k * TS, saturated=True, degraded=True)
     assert low.scale == st.trusted_min_scale and plain.scale == st.min_scale
+    # the lowered floor lifted: rho does not jump back to min_scale, it recovers at its rate
+    low.sample(traj, 200 * TS, saturated=True, degraded=True)
+    assert low.scale == st.trusted_min_scale
+    low.sample(traj, 201 * TS, saturated=False, degraded=True)
+    expected = st.trusted_min_scale + st.recover_rate_1ps * TS
+    assert low.scale == pytest.approx(expected, rel=1e-12)
     with pytest.raises(ConfigError, match="trusted_min_scale"):
         GovernorSettings(trusted_min_scale=0.0)
 
