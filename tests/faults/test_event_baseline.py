@@ -132,7 +132,9 @@ if __name__ == "__main__":
     doc = {
         "_comment": "written by `python tests/faults/test_event_baseline.py --write` at commit "
         "7709acb, "
-        "before faults became objects; 3 s runs, events at t = 1 s",
+        "before faults became objects; 3 s runs, events at t = 1 s; rewritten with numpy's "
+        "AVX-512 loops off (ssmr_mj/__init__.py), which moved only the iso terrains' runs and "
+        "the heading metrics' last bits: the same numbers on every x86-64 machine",
         "runs": _compute(),
     }
     BASELINE.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")

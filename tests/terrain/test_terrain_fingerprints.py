@@ -87,8 +87,9 @@ if __name__ == "__main__":
             "holding only the terrain, compiled geom and hfield arrays, ground_height on a "
             "271 x 191 grid over [-3.5, 23.5] x [-4.5, 14.5] m, height_grid, to_dict JSON. Made "
             "by `python tests/terrain/test_terrain_fingerprints.py` at commit 7709acb (terrain.py "
-            "before "
-            "kinds became classes)."
+            "before kinds became classes); rewritten with numpy's AVX-512 loops off "
+            "(ssmr_mj/__init__.py), the iso presets' only change: the same numbers on every "
+            "x86-64 machine."
         ),
         "presets": {f"{n}@{s}": fingerprint(n, s) for n in PRESET_NAMES for s in SEEDS},
     }
