@@ -32,7 +32,7 @@ import re
 import sys
 import textwrap
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -66,24 +66,41 @@ _LABEL_KEYS = ("scenario", "controller")
 class FigureRun:
     """One run as the figures see it (the driver holds one per run until the figures are drawn).
 
+    Its labels and metrics are kept as a shared tuple of keys and a tuple of values: a dict
+    each cost the driver ~180 B a run (docs/performance.md, "Batches that scale").
+
     Attributes:
         run_id: its id.
         scenario: the scenario's name.
         controller: the controller's name.
-        dims: its sweep and draw labels (key path -> value), as the batch table has them.
+        dim_keys: its sweep and draw label keys (key paths), as the batch table has them.
+        dim_values: their values, in order.
         setting: what the scenario sets that a reader needs (plant, terrain, seed, length, L),
-            less what ``dims`` holds; runs with the same setting share one dict.
+            less what the labels hold; runs with the same setting share one dict.
         status: the record's status.
-        metrics: the record's metrics.
+        metric_keys: the keys of the record's metrics.
+        metric_values: their values, in order.
     """
 
     run_id: str
     scenario: str
     controller: str
-    dims: dict[str, Any]
+    dim_keys: tuple[str, ...]
+    dim_values: tuple[Any, ...]
     setting: dict[str, str]
     status: str
-    metrics: dict[str, float] = field(default_factory=dict)
+    metric_keys: tuple[str, ...] = ()
+    metric_values: tuple[float | None, ...] = ()
+
+    @property
+    def dims(self) -> dict[str, Any]:
+        """Its labels: key path -> value (a new dict)."""
+        return dict(zip(self.dim_keys, self.dim_values, strict=True))
+
+    @property
+    def metrics(self) -> dict[str, float | None]:
+        """Its metrics: key -> value (a new dict)."""
+        return dict(zip(self.metric_keys, self.metric_values, strict=True))
 
     @property
     def completed(self) -> bool:
@@ -112,25 +129,31 @@ def _shared_setting(items: tuple[tuple[str, str], ...]) -> dict[str, str]:
     return dict(items)
 
 
+@functools.lru_cache(maxsize=1024)
+def _shared_keys(keys: tuple[str, ...]) -> tuple[str, ...]:
+    """Returns one tuple per distinct key list (interned), shared by the runs that have it."""
+    return tuple(sys.intern(k) for k in keys)
+
+
 def figure_runs(tasks: Sequence[RunTask], records: Sequence[dict[str, Any]]) -> list[FigureRun]:
     """Returns the batch's runs (in table order) with what the figures need of them."""
     runs = []
     for task, record in zip(tasks, records, strict=True):
         dims = {k: v for k, v in task.labels.items() if k not in _LABEL_KEYS}
+        metrics = record.get("metrics") or {}
+        setting = scenario_setting(task.scenario)
         runs.append(
             FigureRun(
                 run_id=task.run_id,
                 scenario=str(task.labels.get("scenario", task.scenario.name)),
                 controller=str(task.labels.get("controller", task.scenario.controller.name)),
-                dims=dims,
-                setting=_shared_setting(
-                    tuple(
-                        (k, v) for k, v in scenario_setting(task.scenario).items() if k not in dims
-                    )
-                ),
-                # interned: the records' decoded keys and status are new strings per run
+                dim_keys=_shared_keys(tuple(dims)),
+                dim_values=tuple(dims.values()),
+                setting=_shared_setting(tuple((k, v) for k, v in setting.items() if k not in dims)),
+                # interned: a record's decoded status is a new string per run
                 status=sys.intern(str(record.get("status", "failed"))),
-                metrics={sys.intern(k): v for k, v in (record.get("metrics") or {}).items()},
+                metric_keys=_shared_keys(tuple(metrics)),
+                metric_values=tuple(metrics.values()),
             )
         )
     return runs
