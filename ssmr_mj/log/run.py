@@ -29,11 +29,11 @@ without simulating it (about 24x faster, whole process: docs/performance.md);
 
 from __future__ import annotations
 
-import base64
 import dataclasses
 import json
 import math
 import sys
+from binascii import b2a_base64
 from collections.abc import Mapping, Sequence
 from datetime import datetime
 from pathlib import Path
@@ -472,7 +472,9 @@ def _model_attachments(sim: Any) -> dict[str, bytes | str]:
 
         xs, ys, z = height_grid(sim.terrain)
         blob = io.BytesIO()
-        np.savez_compressed(blob, xs=xs, ys=ys, z=z)
+        # Stored, not deflated: 0.3 ms against 11-12 ms for a file 5% larger (the MCAP
+        # attachment is not compressed either way); np.load reads both alike.
+        np.savez(blob, xs=xs, ys=ys, z=z)
         out[HEIGHTS_ATTACHMENT] = blob.getvalue()
     return out
 
@@ -604,7 +606,8 @@ class RunRecorder:
         if self._get_state is not None and k % self.state_every == 0:
             log.log_state(t_ns, self._get_state())
         row = period.row if period.row.dtype == _F8LE else period.row.astype(_F8LE)
-        put("/replay", t_ns, b'{"f64le_base64":"' + base64.b64encode(row.data) + b'"}')
+        # b2a_base64 is what base64.b64encode calls, without its wrapper (every period)
+        put("/replay", t_ns, b'{"f64le_base64":"' + b2a_base64(row.data, newline=False) + b'"}')
         plot = k % self.plot_every == 0
         if plot or not math.isfinite(sum(period.command.tolist())):
             # a plotting copy (the exact command of every period is /replay's), and every

@@ -53,3 +53,28 @@ def test_mcap_reads_every_message_back():
     assert len(messages) == 701
     assert reader.get_summary().statistics.message_count == 701
     assert sorted(t for _, t in messages)[-1] == 2000
+
+
+def test_a_file_without_messages_is_mcaps_too():
+    ours, theirs = io.BytesIO(), io.BytesIO()
+    for writer in (McapWriter(ours, chunk_size=1000), Writer(theirs, enable_data_crcs=True)):
+        writer.start(profile="", library="test")
+        writer.register_channel("/t", "json", writer.register_schema("s", "jsonschema", b"{}"))
+        writer.finish()
+    assert ours.getvalue() == theirs.getvalue()
+
+
+def test_another_zstd_level_holds_the_same_records():
+    """Run logs use level 1 (docs/performance.md): only the compressed chunk bytes differ."""
+
+    def read(level):
+        stream = io.BytesIO()
+        _write(McapWriter(stream, chunk_size=2000, compression_level=level), {123})
+        stream.seek(0)
+        reader = make_reader(stream, validate_crcs=True)
+        summary = reader.get_summary()
+        messages = [(c.topic, m.log_time, m.data) for _, c, m in reader.iter_messages()]
+        chunks = [(i.message_start_time, i.message_end_time) for i in summary.chunk_indexes]
+        return messages, summary.statistics, chunks, list(reader.iter_attachments())
+
+    assert read(1) == read(3)

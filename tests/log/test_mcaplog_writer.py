@@ -204,3 +204,12 @@ def test_terrain_decimation_keeps_the_extent():
     assert len(triangles["colors"]) == len(points)
     with pytest.raises(ValueError, match="len\\(ys\\), len\\(xs\\)"):
         terrain_update(0, xs, ys, z.T)
+
+
+@given(st.integers(1, 400), st.integers(1, 60))
+def test_terrain_decimation_is_np_unique_of_the_stride_and_the_last(n, stride):
+    from ssmr_mj.log.mcap.scene import decimation_indices
+
+    got = decimation_indices(n, stride)
+    expected = np.unique(np.r_[np.arange(0, n, stride), n - 1])  # the old code (numpy.ma)
+    assert got.dtype == expected.dtype and np.array_equal(got, expected)

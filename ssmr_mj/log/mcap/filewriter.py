@@ -43,6 +43,8 @@ _MESSAGE = struct.Struct("<BQHIQQ")
 _MESSAGE_FIXED = 2 + 4 + 8 + 8
 _MESSAGE_OPCODE = int(Opcode.MESSAGE)
 _INDEX_HEAD = struct.Struct("<BQHI")  # opcode, record length, channel_id, entries' length
+_NO_START = 1 << 64  # above every u64 log time: the span of no message yet
+_NO_END = -1
 
 
 class McapWriter:
@@ -56,10 +58,22 @@ class McapWriter:
         stream: the binary file to write (left open: the caller closes it).
         chunk_size: uncompressed bytes after which a chunk is compressed and written.
         enable_data_crcs: write the CRC of the whole data section in DataEnd.
+        compression_level: the zstd level of the chunks; the default, 3, is zstandard's and
+            mcap.Writer's (the same bytes). Any level decompresses with the same zstd call.
     """
 
-    def __init__(self, stream: IO[bytes], *, chunk_size: int, enable_data_crcs: bool = True):
+    def __init__(
+        self,
+        stream: IO[bytes],
+        *,
+        chunk_size: int,
+        enable_data_crcs: bool = True,
+        compression_level: int = 3,
+    ):
         self._stream = stream
+        # One compressor for the file: zstandard.compress builds a context per call, 0.9 ms
+        # of a 512 KiB chunk's 3.9 ms here (the same bytes at the same level).
+        self._compress = zstandard.ZstdCompressor(level=compression_level).compress
         self._chunk_size = int(chunk_size)
         self._data_crcs = enable_data_crcs
         self._data_crc = 0
@@ -69,46 +83,35 @@ class McapWriter:
         self._attachment_indexes: list[AttachmentIndex] = []
         self._metadata_indexes: list[MetadataIndex] = []
         self._chunk_indexes: list[ChunkIndex] = []
+        # Message counts and the time span are summed from each chunk's index when it closes,
+        # not per message (the message path is the log's hottest code).
         self._counts: defaultdict[int, int] = defaultdict(int)
         self._message_count = 0
-        self._start_time = 0
-        self._end_time = 0
+        self._start_time = _NO_START
+        self._end_time = _NO_END
         self._chunk_count = 0
         self._new_chunk()
 
     # -- the open chunk -----------------------------------------------------------------------
     def _new_chunk(self) -> None:
         self._chunk = bytearray()
-        self._chunk_messages = 0
-        self._chunk_start = 0
-        self._chunk_end = 0
+        self._chunk_start = _NO_START
+        self._chunk_end = _NO_END
         self._indexes: dict[int, list[int]] = {}  # channel -> log_time, offset, log_time, ...
 
     def add_message(
         self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int = 0
     ) -> None:
         """Adds a message to the open chunk (``mcap.Writer.add_message``'s arguments)."""
-        if self._message_count == 0:
-            self._start_time = self._end_time = log_time
-        elif log_time < self._start_time:
-            self._start_time = log_time
-        elif log_time > self._end_time:
-            self._end_time = log_time
-        self._counts[channel_id] += 1
-        self._message_count += 1
-        chunk = self._chunk
-        offset = len(chunk)
-        if self._chunk_messages == 0:
-            self._chunk_start = self._chunk_end = log_time
-        elif log_time < self._chunk_start:
+        if log_time < self._chunk_start:
             self._chunk_start = log_time
-        elif log_time > self._chunk_end:
+        if log_time > self._chunk_end:
             self._chunk_end = log_time
-        self._chunk_messages += 1
+        chunk = self._chunk
         index = self._indexes.get(channel_id)
         if index is None:
             index = self._indexes[channel_id] = []
-        index += (log_time, offset)
+        index += (log_time, len(chunk))
         chunk += _MESSAGE.pack(
             _MESSAGE_OPCODE, _MESSAGE_FIXED + len(data), channel_id, sequence, log_time,
             publish_time,
@@ -118,13 +121,18 @@ class McapWriter:
             self._finalize_chunk()
 
     def _finalize_chunk(self) -> None:
-        if self._chunk_messages == 0:
+        if not self._indexes:  # no message (schemas and channels wait for one)
             return
         self._chunk_count += 1
+        for channel_id, entries in self._indexes.items():
+            self._counts[channel_id] += len(entries) // 2
+            self._message_count += len(entries) // 2
+        self._start_time = min(self._start_time, self._chunk_start)
+        self._end_time = max(self._end_time, self._chunk_end)
         raw = bytes(self._chunk)
         chunk = Chunk(
             compression="zstd",
-            data=zstandard.compress(raw),
+            data=self._compress(raw),
             message_start_time=self._chunk_start,
             message_end_time=self._chunk_end,
             uncompressed_crc=zlib.crc32(raw),
@@ -269,8 +277,8 @@ class McapWriter:
             chunk_count=self._chunk_count,
             message_count=self._message_count,
             metadata_count=len(self._metadata_indexes),
-            message_start_time=self._start_time,
-            message_end_time=self._end_time,
+            message_start_time=0 if self._message_count == 0 else self._start_time,
+            message_end_time=0 if self._message_count == 0 else self._end_time,
             schema_count=len(self._schemas),
         )
         group(Opcode.SCHEMA, list(self._schemas.values()))

@@ -134,8 +134,13 @@ def decimation_indices(n: int, stride: int) -> np.ndarray:
     """Returns every ``stride``-th index of ``range(n)``, always keeping the last one.
 
     Keeping the last sample keeps the decimated mesh's extent equal to the heightfield's.
+    The same indices as ``np.unique(np.r_[np.arange(0, n, stride), n - 1])``, without the
+    ``numpy.ma`` import ``np.unique`` costs on its first call (10-20 ms of a logged run).
     """
-    return np.unique(np.r_[np.arange(0, n, stride), n - 1])
+    indices = np.arange(0, n, stride)
+    if indices[-1] != n - 1:
+        indices = np.append(indices, n - 1)
+    return indices
 
 
 def terrain_stride(nx: int, ny: int, max_points: int) -> int:

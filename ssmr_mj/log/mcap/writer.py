@@ -64,6 +64,11 @@ ENVIRONMENT_KEYS = (
 )
 """Keys :func:`environment_metadata` fills in (they change from machine to machine)."""
 
+CHUNK_ZSTD_LEVEL = 1
+"""zstd level of a run log's chunks. Level 1 compresses a 512 KiB chunk of a run's messages
+in 1.8 ms against 3.0 ms at zstandard's default 3, and 1% smaller (docs/performance.md, "Third
+round"); any zstd reader reads either."""
+
 _MEDIA_TYPES = {
     ".xml": "application/xml",
     ".mjcf": "application/xml",
@@ -264,7 +269,12 @@ class RunLogger:
         # Exclusive create and a lock held until close(): never two writers in one file.
         self._file = files.create_exclusive(self.path, replace=replace)
         # zstd chunks with their CRCs, summary CRC, and one over the whole data section.
-        self._writer = McapWriter(self._file, chunk_size=chunk_size, enable_data_crcs=True)
+        self._writer = McapWriter(
+            self._file,
+            chunk_size=chunk_size,
+            enable_data_crcs=True,
+            compression_level=CHUNK_ZSTD_LEVEL,
+        )
         self._writer.start(profile="", library=f"ssmr-mj/{ssmr_mj.__version__}")
         self._add_message = self._writer.add_message
         self._flush_every_s = float(flush_every_s)
