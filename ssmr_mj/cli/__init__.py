@@ -99,6 +99,12 @@ def main(argv: list[str] | None = None) -> int:
             # docs/performance.md). Only for the process itself (argv None): a caller's
             # process may render later.
             os.environ.setdefault("MUJOCO_GL", "disable")
+        elif chosen_command(argv) == "replay" and not {"--verify", "--video"} & set(argv):
+            # Metrics and plots do no linear algebra large enough for OpenBLAS to thread
+            # (every norm there is along an axis: no BLAS call), and starting its threads
+            # is 30-60 ms of `import numpy` here (docs/performance.md, "Third round"). Only
+            # for this process, and not for --verify, which re-simulates the run.
+            os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     args = build_parser(argv).parse_args(argv)
     try:
         if args.import_controller:

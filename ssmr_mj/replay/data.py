@@ -23,18 +23,20 @@ import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ssmr_mj.errors import ConfigError
 from ssmr_mj.log.mcap.errors import LogFileError, TruncatedLogWarning, decoding
-from ssmr_mj.log.mcap.reader import LogFile, open_log
 from ssmr_mj.log.names import SETTINGS_ATTACHMENT
 from ssmr_mj.replay.fastread import read_topics
 from ssmr_mj.robot.params import RobotParams
 from ssmr_mj.task.metrics import derived_series
 from ssmr_mj.task.record import RECORD_WIDTH, split
+
+if TYPE_CHECKING:
+    from ssmr_mj.log.mcap.reader import LogFile
 
 EVENTS_TOPIC = "/events"
 """The topic of fault events and controller notices (``foxglove.Log``)."""
@@ -138,6 +140,8 @@ class RunData:
     def log(self) -> LogFile:
         """The log opened with ``ssmr_mj.log.mcap.open_log`` (for any other topic)."""
         if self._log is None:
+            from ssmr_mj.log.mcap.reader import open_log
+
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", TruncatedLogWarning)
                 self._log = open_log(self.path)
@@ -162,18 +166,23 @@ def load_run(path: str | os.PathLike[str]) -> RunData:
         CorruptLogError: the file is damaged, or its content does not decode.
     """
     path = Path(path)
-    read = read_topics(path, (REPLAY_TOPIC, "/metrics", EVENTS_TOPIC), undecoded=(REPLAY_TOPIC,))
+    # One pass: the file is checked and its summary read once for the topics, run.json and
+    # the metadata; the whole log (open_log) is opened only when asked for (RunData.log).
+    read = read_topics(
+        path,
+        (REPLAY_TOPIC, "/metrics", EVENTS_TOPIC),
+        undecoded=(REPLAY_TOPIC,),
+        attachments=(SETTINGS_ATTACHMENT,),
+        metadata=True,
+    )
     if REPLAY_TOPIC not in read.topics:
         raise LogFileError(f"{path}: not a run log of ssmr_mj.log.run (no {REPLAY_TOPIC})")
     topics = read.topics
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", TruncatedLogWarning)
-        log = open_log(path)
     # The bytes passed their CRCs; what is left to fail is a log whose content is not what
     # this module wrote (another writer, another format version): one line, not a traceback.
     with decoding(path):
         columns = _columns(topics[REPLAY_TOPIC].messages)
-        attachments = log.attachments()
+        attachments = read.attachments
         settings = (
             json.loads(attachments[SETTINGS_ATTACHMENT])
             if SETTINGS_ATTACHMENT in attachments
@@ -186,7 +195,7 @@ def load_run(path: str | os.PathLike[str]) -> RunData:
                 k: float("nan") if v is None else float(v)
                 for k, v in metrics_topic.messages[-1].items()
             }
-        metadata = log.metadata()
+        metadata = read.metadata
         events_topic = topics.get(EVENTS_TOPIC)
         events = [
             (m["timestamp"]["sec"] + m["timestamp"]["nsec"] / 1e9, m["message"])
@@ -201,5 +210,4 @@ def load_run(path: str | os.PathLike[str]) -> RunData:
         record=columns,
         recorded_metrics=recorded,
         events=events,
-        _log=log,
     )

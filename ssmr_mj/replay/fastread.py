@@ -16,19 +16,19 @@ import json
 import os
 import struct
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from mcap.opcode import Opcode
 from mcap.reader import make_reader
-from mcap.records import Channel, Message
+from mcap.records import Attachment, Channel, Message, Metadata
 
 from ssmr_mj.log.mcap.errors import CorruptLogError, decoding
 from ssmr_mj.log.mcap.files import open_for_reading
 from ssmr_mj.log.mcap.integrity import verify_log
-from ssmr_mj.log.mcap.scan import Damage, Source, chunk_bytes, read_raw
+from ssmr_mj.log.mcap.scan import Damage, Source, chunk_bytes, parse, read_raw
 from ssmr_mj.log.mcap.torn import IntactRecords
 
 _MESSAGE_HEAD = 1 + 8 + 2 + 4 + 8 + 8  # opcode, length, channel, sequence, log and publish time
@@ -56,11 +56,16 @@ class TopicsRead:
         topics: topic -> its data (only the topics asked for that the log has).
         truncated: the file had no summary (killed run): only its complete chunks were read.
         stop_reason: why reading stopped early ("" if it did not).
+        attachments: name -> content of the attachments asked for that the log has
+            (CRC-checked).
+        metadata: the metadata records by name, if asked for (``LogFile.metadata``'s dict).
     """
 
     topics: dict[str, TopicData]
     truncated: bool
     stop_reason: str = ""
+    attachments: dict[str, bytes] = field(default_factory=dict)
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
 
 
 def _joined(buffer: bytes, offsets: np.ndarray, channel_id: int, times: np.ndarray) -> list[bytes]:
@@ -104,13 +109,32 @@ def _decode(times: list[int], bodies: list[bytes], parse: bool = True) -> TopicD
     return TopicData(t_ns, messages)
 
 
-def _read_indexed(path: Path, topics: set[str], undecoded: set[str]) -> dict[str, TopicData] | None:
+def _indexed_record(src: Source, offset: int, opcode: int, size: int) -> Any:
+    """Returns the record at ``offset`` (an index points at it), parsed and CRC-checked."""
+    raw = read_raw(src, offset, size)
+    if raw.opcode != opcode:
+        raise Damage(raw.offset, f"no {Opcode(opcode).name.lower()} at offset {offset}, as indexed")
+    return parse(raw)
+
+
+def _read_indexed(path: Path, topics: set[str], undecoded: set[str], extras: _Extras) -> bool:
+    """Reads a closed, indexed file into ``extras``; False if it has no summary after all."""
     handle, size = open_for_reading(path)
     with handle:
         summary = make_reader(handle).get_summary()
         if summary is None:
-            return None
+            return False
         src = Source(handle, size)
+        # The attachments and metadata asked for, through the same summary (in index order,
+        # as mcap's iter_attachments / iter_metadata read them).
+        for entry in summary.attachment_indexes:
+            if entry.name in extras.attachment_names:
+                record = _indexed_record(src, entry.offset, Opcode.ATTACHMENT, size)
+                extras.attachments[record.name] = record.data
+        if extras.want_metadata:
+            for entry in summary.metadata_indexes:
+                record = _indexed_record(src, entry.offset, Opcode.METADATA, size)
+                extras.metadata[record.name] = dict(record.metadata)
         wanted = {cid: ch.topic for cid, ch in summary.channels.items() if ch.topic in topics}
         times: dict[int, list[int]] = {cid: [] for cid in wanted}
         bodies: dict[int, list[bytes]] = {cid: [] for cid in wanted}
@@ -138,15 +162,15 @@ def _read_indexed(path: Path, topics: set[str], undecoded: set[str]) -> dict[str
                 where = pairs[:, 1].astype(np.int64)
                 times[cid] += pairs[:, 0].tolist()
                 bodies[cid] += _joined(buffer, where, cid, pairs[:, 0])
-    return {
+    extras.topics = {
         topic: _decode(times[cid], bodies[cid], topic not in undecoded)
         for cid, topic in wanted.items()
     }
+    return True
 
 
-def _read_stream(
-    path: Path, topics: set[str], undecoded: set[str]
-) -> tuple[dict[str, TopicData], str]:
+def _read_stream(path: Path, topics: set[str], undecoded: set[str], extras: _Extras) -> str:
+    """Reads a file front to back into ``extras``; returns why it stopped."""
     records = IntactRecords(path)
     channels: dict[int, str] = {}
     times: dict[str, list[int]] = {}
@@ -159,23 +183,49 @@ def _read_stream(
             if topic in topics:
                 times.setdefault(topic, []).append(record.log_time)
                 bodies.setdefault(topic, []).append(record.data)
-    out = {topic: _decode(times[topic], bodies[topic], topic not in undecoded) for topic in times}
-    return out, records.stop_reason or "no footer"
+        elif isinstance(record, Attachment) and record.name in extras.attachment_names:
+            extras.attachments[record.name] = record.data
+        elif isinstance(record, Metadata) and extras.want_metadata:
+            extras.metadata[record.name] = dict(record.metadata)
+    extras.topics = {
+        topic: _decode(times[topic], bodies[topic], topic not in undecoded) for topic in times
+    }
+    return records.stop_reason or "no footer"
+
+
+@dataclass
+class _Extras:
+    """What one read collects besides the topics (filled by the two readers)."""
+
+    attachment_names: frozenset[str]
+    want_metadata: bool
+    topics: dict[str, TopicData] = field(default_factory=dict)
+    attachments: dict[str, bytes] = field(default_factory=dict)
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
 
 
 def read_topics(
-    path: str | os.PathLike[str], topics: Iterable[str], *, undecoded: Iterable[str] = ()
+    path: str | os.PathLike[str],
+    topics: Iterable[str],
+    *,
+    undecoded: Iterable[str] = (),
+    attachments: Iterable[str] = (),
+    metadata: bool = False,
 ) -> TopicsRead:
     """Reads and decodes every message of ``topics``.
 
     The file's integrity is checked first (``ssmr_mj.log.mcap.integrity.verify_log``); every
     chunk read is CRC-checked again and every message index entry matched to its record.
+    The attachments and metadata asked for come from the same pass (``ssmr replay`` opens
+    and checks the file once).
 
     Args:
         path: an ``.mcap`` run log (complete or truncated).
         topics: the topics to read; ones the log does not have are left out of the result.
         undecoded: topics among them whose message bodies are returned as bytes, not parsed
             (the caller knows their layout: ``ssmr_mj.replay.data`` for ``/replay``).
+        attachments: names of attachments to read too (CRC-checked).
+        metadata: read the metadata records too.
 
     Returns:
         The decoded topics and whether the file was truncated.
@@ -187,14 +237,21 @@ def read_topics(
     path = Path(path)
     wanted = set(topics)
     raw = set(undecoded)
+    names = frozenset(attachments)
     integrity = verify_log(path, walk_truncated=False)
     with decoding(path):
         try:
-            if integrity.indexed:
-                found = _read_indexed(path, wanted, raw)
-                if found is not None:
-                    return TopicsRead(found, truncated=False)
-            found, reason = _read_stream(path, wanted, raw)
+            extras = _Extras(names, metadata)
+            if integrity.indexed and _read_indexed(path, wanted, raw, extras):
+                return TopicsRead(extras.topics, False, "", extras.attachments, extras.metadata)
+            extras = _Extras(names, metadata)
+            reason = _read_stream(path, wanted, raw, extras)
         except Damage as damage:
             raise CorruptLogError(path, damage.problem, damage.offset) from None
-    return TopicsRead(found, truncated=True, stop_reason=integrity.stop_reason or reason)
+    return TopicsRead(
+        extras.topics,
+        truncated=True,
+        stop_reason=integrity.stop_reason or reason,
+        attachments=extras.attachments,
+        metadata=extras.metadata,
+    )

@@ -10,10 +10,12 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
+from mcap.reader import make_reader
 
 from ssmr_mj import cli
 from ssmr_mj.log.scenario import scenario_logger
@@ -90,6 +92,29 @@ def test_replay_rows_in_any_json_layout_decode_the_same(figure8):
     assert fast.keys() == slow.keys() and len(fast["t_s"]) == len(bodies) > 200
     for name in fast:
         assert np.array_equal(fast[name], slow[name]), name
+
+
+@pytest.mark.parametrize("cut", [False, True])
+def test_one_pass_read_gives_what_open_log_gives(figure8, tmp_path, cut):
+    """load_run reads run.json and the metadata in its one pass: the same as open_log's."""
+    from ssmr_mj.log.mcap import open_log
+    from ssmr_mj.log.mcap.errors import TruncatedLogWarning
+
+    path, _ = figure8
+    if cut:  # a killed run's file: torn 5 bytes after its last chunk (the first: channels)
+        with open(path, "rb") as f:
+            last = make_reader(f).get_summary().chunk_indexes[-1]
+        end = last.chunk_start_offset + last.chunk_length + last.message_index_length
+        path = tmp_path / "cut.mcap"
+        path.write_bytes(figure8[0].read_bytes()[: end + 5])
+    run = load_run(path)
+    assert run._log is None and run.truncated is cut  # open_log only when asked for
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TruncatedLogWarning)
+        log = open_log(path)
+    assert run.metadata == log.metadata() and "run" in run.metadata
+    assert run.settings == json.loads(log.attachments()["run.json"])
+    assert run.log.attachments().keys() == log.attachments().keys()
 
 
 def test_metrics_api_equals_the_run_result(tmp_path):
