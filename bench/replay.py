@@ -10,6 +10,11 @@ the wall time of both grows with the neighbours' load, the CPU time much less.
 ``--command`` runs another ``ssmr`` (a shell-split prefix, e.g. another checkout's), so one
 invocation per checkout gives before and after figures measured the same way.
 
+The floor is measured in the same rounds: the whole process ``python -c "import numpy,
+mcap.reader"`` (this venv's interpreter, with the ``OPENBLAS_NUM_THREADS=1`` that ``ssmr
+replay --metrics`` sets), the least any replay that decodes the log with numpy and mcap can
+take; ``replay_floor`` is the simulation over it, the highest ``replay_speedup`` could be.
+
 Run: ``.venv/bin/python bench/replay.py [--repeat 2] [--replays 5] [--scenario figure8-flat]``.
 Goal (issue 12): replay at least 50x faster than simulating.
 """
@@ -31,11 +36,15 @@ TARGET = 50.0
 """Replay must be at least this many times faster than simulating (issue 12)."""
 
 
-def run_children(argv: list[str]) -> tuple[float, float, str]:
+FLOOR = ("-c", "import numpy, mcap.reader")
+"""The floor process's arguments: the imports every replay of the metrics needs."""
+
+
+def run_children(argv: list[str], env: dict[str, str] | None = None) -> tuple[float, float, str]:
     """Runs ``argv`` and returns (wall s, CPU s of that process tree, stdout)."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    result = subprocess.run(argv, capture_output=True, text=True)
+    result = subprocess.run(argv, capture_output=True, text=True, env=env)
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if result.returncode != 0:
@@ -73,6 +82,8 @@ def measure(args: argparse.Namespace, ssmr: list[str], label: str) -> None:
     """Times ``args.repeat`` simulations and their replays with ``ssmr``; prints the ratios."""
     sims: list[tuple[float, float]] = []
     replays: list[tuple[float, float]] = []
+    floors: list[tuple[float, float]] = []
+    floor_env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
     loads = [os.getloadavg()[0]]
     with tempfile.TemporaryDirectory() as tmp:
         for round_index in range(args.repeat):
@@ -86,6 +97,8 @@ def measure(args: argparse.Namespace, ssmr: list[str], label: str) -> None:
                 wall, cpu, text = run_children([*ssmr, "replay", str(log), "--metrics"])
                 assert "equal (bit for bit)" in text, text
                 replays.append((wall, cpu))
+                wall, cpu, _ = run_children([sys.executable, *FLOOR], floor_env)
+                floors.append((wall, cpu))
             loads.append(os.getloadavg()[0])
     sim_wall = statistics.median(w for w, _ in sims)
     sim_cpu = statistics.median(c for _, c in sims)
@@ -103,8 +116,18 @@ def measure(args: argparse.Namespace, ssmr: list[str], label: str) -> None:
         f"machine load (1-min average) during the run: {min(loads):.1f}-{max(loads):.1f}"
         f" on {os.cpu_count()} CPUs"
     )
+    floor_wall = statistics.median(w for w, _ in floors)
+    floor_cpu = statistics.median(c for _, c in floors)
+    print(
+        f"floor (python -c 'import numpy, mcap.reader'): wall {floor_wall:.3f} s,"
+        f" CPU {floor_cpu:.3f} s (median of {len(floors)})"
+    )
     ratio = sim_wall / rep_wall
     print(f"(CPU time: replay {sim_cpu / rep_cpu:.1f}x faster than simulating)")
+    print(
+        f"# {label}: replay_floor {sim_wall / floor_wall:.1f}"
+        f" (wall; CPU {sim_cpu / floor_cpu:.1f}): the most replay_speedup can be"
+    )
     verdict = "met" if ratio >= TARGET else "NOT met"
     print(f"{label} replay_speedup {ratio:.1f} target >={TARGET:g} {verdict}")
 
