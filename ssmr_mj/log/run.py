@@ -23,7 +23,7 @@ Per control period (docs/logging.md has the schemas and units):
 Every number is written as the shortest text that reads back to the same float64 (orjson).
 ``/replay`` is the runner's record row as one base64 string of little-endian float64: it is
 what lets ``ssmr replay --metrics`` give the run's metrics bit for bit and re-score a run
-without simulating it (about 24x faster, whole process: docs/performance.md);
+without simulating it (about 27x faster, whole process: docs/performance.md);
 ``/state`` (exact, 1 Hz and at the end) restarts the simulation for ``--verify``.
 """
 
