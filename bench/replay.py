@@ -11,9 +11,10 @@ the wall time of both grows with the neighbours' load, the CPU time much less.
 invocation per checkout gives before and after figures measured the same way.
 
 The floor is measured in the same rounds: the whole process ``python -c "import numpy,
-mcap.reader"`` (this venv's interpreter, with the ``OPENBLAS_NUM_THREADS=1`` that ``ssmr
-replay --metrics`` sets), the least any replay that decodes the log with numpy and mcap can
-take; ``replay_floor`` is the simulation over it, the highest ``replay_speedup`` could be.
+mcap.reader"`` (this venv's interpreter, with the ``OPENBLAS_NUM_THREADS=1`` and
+``NPY_DISABLE_CPU_FEATURES`` that ``ssmr replay --metrics`` runs with), the least any replay
+that decodes the log with numpy and mcap can take; ``replay_floor`` is the simulation over
+it, the highest ``replay_speedup`` could be.
 
 Run: ``.venv/bin/python bench/replay.py [--repeat 2] [--replays 5] [--scenario figure8-flat]``.
 Goal (issue 12): replay at least 50x faster than simulating.
@@ -83,7 +84,12 @@ def measure(args: argparse.Namespace, ssmr: list[str], label: str) -> None:
     sims: list[tuple[float, float]] = []
     replays: list[tuple[float, float]] = []
     floors: list[tuple[float, float]] = []
-    floor_env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
+    # the environment ssmr replay --metrics gives numpy (ssmr_mj and its CLI set these)
+    floor_env = {
+        "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR",
+        **os.environ,
+        "OPENBLAS_NUM_THREADS": "1",
+    }
     loads = [os.getloadavg()[0]]
     with tempfile.TemporaryDirectory() as tmp:
         for round_index in range(args.repeat):
