@@ -28,6 +28,9 @@ LOCAL_IMPORTS: dict[tuple[str, str], str] = {
     ("ssmr_mj.cli.replay", "ssmr_mj.replay.plots"): "only with --plot (matplotlib)",
     ("ssmr_mj.cli.replay", "ssmr_mj.replay.video"): "only with --video (renderer, Pillow, ffmpeg)",
     ("ssmr_mj.cli.replay", "ssmr_mj.replay.verify"): "only with --verify (re-simulation, mujoco)",
+    ("ssmr_mj.replay.data", "ssmr_mj.log.mcap.reader"): (
+        "only when RunData.log is asked for: load_run reads the log in one pass without it"
+    ),
     ("ssmr_mj.scenario.core", "ssmr_mj.terrain"): "the terrain imports mujoco; parsing and "
     "listing scenarios (`ssmr scenarios`, batch expansion) must not",
 }
