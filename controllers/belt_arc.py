@@ -144,6 +144,16 @@ class BeltArc:
         self.encoder_check = EncoderCheck(
             gains.encoder_check, robot.drive_ratio, self.control_period_s
         )
+        # per-period constants of ``step``: sigma_i b/2, T_s / 2, the command flag and
+        # (j, T_s Gamma_j) of the adapted parameters (ProjectedAdaptation.update's product)
+        self._sigma_half_b = tuple(SIGMA[i] * self._half_b for i in range(4))
+        self._half_ts = 0.5 * self.control_period_s
+        self._command_accel = gains.accel_reference == "command"
+        self._adapt_steps = tuple(
+            (j, self.control_period_s * g)
+            for j, g in enumerate(self.adaptation[0].gain)
+            if g != 0.0
+        )
         self.reset()
 
     def reset(self) -> None:
@@ -196,37 +206,48 @@ class BeltArc:
         c_th, k_r, w0 = gn.c_th_1ps, gn.k_r_nmsprad, gn.shaft_speed_scale_radps
         filt = ts / ((gn.accel_filter_s if accel_filter_s is None else accel_filter_s) + ts)
         slip_gain = ts / ((gn.slip_filter_s if slip_filter_s is None else slip_filter_s) + ts)
-        command = gn.accel_reference == "command" and body_accel is not None
+        command = self._command_accel and body_accel is not None
+        if command:
+            # the chassis command's acceleration is known from the first step on
+            a_x, a_w = body_accel  # type: ignore[misc]
         slip_f, slip_rate = self.slip_reference_mps, self._slip_rate
         ref_w, ref_a, ref_acc = (
             self.reference_speed_radps,
             self.reference_angle_rad,
             self.reference_accel_radps2,
         )
-        lim = self._tau_max
+        lim, max_e = self._tau_max, gn.max_angle_error_rad
+        neg_lim = -lim
         check = self.encoder_check
-        for i in range(4):
-            if self._started:
+        update, resynced = check.update, check.resynced
+        saturated, torque, sliding = self.saturated, self.motor_torque_nm, self.sliding_radps
+        adaptation, steps, half_ts = self.adaptation, self._adapt_steps, self._half_ts
+        started = self._started
+        # Each expression below is the textbook one with its constants hoisted (sigma_i b/2,
+        # T_s / 2, T_s Gamma_j): the same operations in the same order, so the same numbers.
+        for i, sb in enumerate(self._sigma_half_b):
+            if started:
                 old = slip_f[i]
-                slip_f[i] += slip_gain * (slip_mps[i] - old)
-                slip_rate[i] += filt * ((slip_f[i] - old) / ts - slip_rate[i])
+                slip_f[i] = sf = old + slip_gain * (slip_mps[i] - old)
+                slip_rate[i] = rate = slip_rate[i] + filt * ((sf - old) / ts - slip_rate[i])
             else:
-                slip_f[i], slip_rate[i] = slip_mps[i], 0.0
-            wd = (v_x + SIGMA[i] * self._half_b * omega + slip_f[i]) / r
+                slip_f[i] = sf = slip_mps[i]
+                slip_rate[i] = rate = 0.0
+            wd = (v_x + sb * omega + sf) / r
             if command:
-                # the chassis command's acceleration is known from the first step on
-                a_x, a_w = body_accel  # type: ignore[misc]
-                ref_acc[i] = (a_x + SIGMA[i] * self._half_b * a_w + slip_rate[i]) / r
-            if self._started:
-                ref_a[i] += 0.5 * ts * (wd + ref_w[i])  # trapezoidal integral of thetadot_d
+                ref_acc[i] = (a_x + sb * a_w + rate) / r
+            angle = angle_rad[i]
+            if started:
+                ref_a[i] += half_ts * (wd + ref_w[i])  # trapezoidal integral of thetadot_d
                 if not command:
                     ref_acc[i] += filt * ((wd - ref_w[i]) / ts - ref_acc[i])
             else:
-                ref_a[i] = angle_rad[i]
+                ref_a[i] = angle
                 if not command:
                     ref_acc[i] = 0.0
             ref_w[i] = wd
-            if not check.update(i, angle_rad[i], wd, speed_radps[i]):
+            speed = speed_radps[i]
+            if not update(i, angle, wd, speed):
                 # Bad reading: feed-forward only, thetadot_d standing in for the measurement;
                 # no feedback and no adaptation step, so nothing integrates the bad reading.
                 psi = (
@@ -235,43 +256,51 @@ class BeltArc:
                     wd,
                     1.0,
                 )
-                est = self.adaptation[i].estimate
+                est = adaptation[i].estimate
                 tau = (r * force_n[i] + sum(p * q for p, q in zip(psi, est, strict=True))) / k
-                self.saturated[i] = abs(tau) > lim
-                self.motor_torque_nm[i] = min(max(tau, -lim), lim)
-                self.sliding_radps[i] = 0.0
+                saturated[i] = abs(tau) > lim
+                torque[i] = min(max(tau, -lim), lim)
+                sliding[i] = 0.0
                 continue
-            if check.resynced[i]:
+            if resynced[i]:
                 # Bumpless re-synchronisation: the error restarts from the first good reading.
-                ref_a[i] = angle_rad[i]
-            e = angle_rad[i] - ref_a[i]
-            if abs(e) > gn.max_angle_error_rad:
-                e = math.copysign(gn.max_angle_error_rad, e)
-                ref_a[i] = angle_rad[i] - e
-            ed = speed_radps[i] - wd
+                ref_a[i] = angle
+            e = angle - ref_a[i]
+            if abs(e) > max_e:
+                e = math.copysign(max_e, e)
+                ref_a[i] = angle - e
+            ed = speed - wd
             s_th = ed + c_th * e
-            psi = (
-                ref_acc[i] - c_th * ed,
-                TWO_OVER_PI * math.atan(speed_radps[i] / w0),
-                speed_radps[i],
-                1.0,
-            )
-            est = self.adaptation[i].estimate
-            wheel_torque = (
+            psi0 = ref_acc[i] - c_th * ed
+            psi1 = TWO_OVER_PI * math.atan(speed / w0)
+            ad = adaptation[i]
+            est = ad.estimate
+            tau = (
                 r * force_n[i]
-                + psi[0] * est[0]
-                + psi[1] * est[1]
-                + psi[2] * est[2]
-                + psi[3] * est[3]
+                + psi0 * est[0]
+                + psi1 * est[1]
+                + speed * est[2]
+                + 1.0 * est[3]
                 - k_r * s_th
-            )
-            tau = wheel_torque / k
-            self.saturated[i] = abs(tau) > lim
-            self.motor_torque_nm[i] = min(max(tau, -lim), lim)
-            self.sliding_radps[i] = s_th
+            ) / k
+            saturated[i] = abs(tau) > lim
+            # min(max(tau, -lim), lim) as the builtins compare (NaN passes through)
+            clipped = neg_lim if neg_lim > tau else tau
+            torque[i] = lim if lim < clipped else clipped
+            sliding[i] = s_th
             if hold is None or not hold[i]:
-                self.adaptation[i].update(
-                    (-psi[0] * s_th, -psi[1] * s_th, -psi[2] * s_th, -s_th), ts
-                )
+                # ProjectedAdaptation.update with eta = -psi s_th, inlined: the parameters with
+                # Gamma_j = 0 never move (their ``projected`` stays False)
+                eta = (-psi0 * s_th, -psi1 * s_th, -speed * s_th, -s_th)
+                lo, hi, proj = ad.lower, ad.upper, ad.projected
+                for j, ts_gain in steps:
+                    new = est[j] + ts_gain * eta[j]
+                    if new < lo[j]:
+                        new, proj[j] = lo[j], True
+                    elif new > hi[j]:
+                        new, proj[j] = hi[j], True
+                    else:
+                        proj[j] = False
+                    est[j] = new
         self._started = True
         return self.motor_torque_nm

@@ -103,6 +103,15 @@ class EncoderCheck:
         self.settings = settings
         self._period_s = float(control_period_s)
         self.jump_bound_rad = settings.motor_speed_limit_radps / drive_ratio * control_period_s
+        # the settings ``update`` reads every period, as plain attributes
+        self._enabled = settings.enabled
+        self._frozen_tol = settings.frozen_tolerance_rad
+        self._min_reference = settings.min_reference_speed_radps
+        self._frozen_periods = settings.frozen_periods
+        self._stall_periods = settings.stall_periods
+        self._stall_min_motion = settings.stall_min_motion_rad
+        self._stall_fraction = settings.stall_fraction
+        self._lazy_sums = math.isfinite(self.jump_bound_rad)
         self.reset()
 
     def reset(self) -> None:
@@ -137,43 +146,88 @@ class EncoderCheck:
             speed_radps: the same encoder's speed reading at the wheel, rad/s (the stall test
                 compares the angle with its integral); None: no stall test.
         """
-        st = self.settings
         self.resynced[i] = False
-        last, self._last[i] = self._last[i], angle_rad
-        if not st.enabled or last is None:
+        last = self._last[i]
+        self._last[i] = angle_rad
+        if not self._enabled or last is None:
             return True
         step = angle_rad - last
+        if self.bad[i]:
+            return self._recover(i, step, reference_speed_radps)
+        frozen = self._frozen
+        if abs(step) <= self._frozen_tol and abs(reference_speed_radps) >= self._min_reference:
+            frozen[i] += 1
+        else:
+            frozen[i] = 0
+        speed = math.nan if speed_radps is None else speed_radps
+        last_speed = self._last_speed[i]
+        self._last_speed[i] = speed
+        # this period's moves into the rings of the last stall_periods (reading, speed integral)
+        w = self._stall_periods
+        filled = self._filled[i]
+        slot = filled % w
+        moves, integral = self._moves[i], self._integral[i]
+        moves[slot] = step
+        integral[slot] = 0.5 * (speed + last_speed) * self._period_s
+        self._filled[i] = filled = filled + 1
         jump = abs(step) > self.jump_bound_rad
-        still = abs(step) <= st.frozen_tolerance_rad
+        if not (jump or frozen[i] >= self._frozen_periods) and self._lazy_sums:
+            # The healthy period, decided as _judge would: the window's sums only as far as
+            # the stall test needs them (with a finite jump bound every ring entry is
+            # bounded or NaN, so the sum skipped could not have raised either).
+            if filled < w:
+                return True
+            says = math.fsum(integral)
+            if not abs(says) >= self._stall_min_motion:
+                return True
+            moved = math.fsum(moves)
+            if not moved * math.copysign(1.0, says) < self._stall_fraction * abs(says):
+                return True
+            return self._judge(i, step, reference_speed_radps, jump, moved, says)
+        if filled < w:  # both are 0 until the window is full (after a reset or a detection)
+            return self._judge(i, step, reference_speed_radps, jump, 0.0, 0.0)
+        moved, says = math.fsum(moves), math.fsum(integral)
+        return self._judge(i, step, reference_speed_radps, jump, moved, says)
+
+    def _judge(
+        self,
+        i: int,
+        step: float,
+        reference_speed_radps: float,
+        jump: bool,
+        moved: float,
+        says: float,
+    ) -> bool:
+        """Gives a healthy reading's verdict from its tests; records a detection."""
+        st = self.settings
+        reason = None
+        if jump:
+            reason = f"jump of {step:+.3f} rad in one period (bound {self.jump_bound_rad:.3f})"
+        elif self._frozen[i] >= st.frozen_periods:
+            reason = (
+                f"frozen for {self._frozen[i]} periods at thetadot_d "
+                f"{reference_speed_radps:+.2f} rad/s"
+            )
+        elif self._stalled(moved, says):
+            reason = (
+                f"stalled: angle moved {moved:+.3f} rad in {st.stall_periods} periods, "
+                f"its speed reading says {says:+.3f} rad"
+            )
+        if reason is not None:
+            self.bad[i] = True
+            self._good[i] = self._frozen[i] = self._filled[i] = 0
+            self.detections += 1
+            self.pending.append(
+                f"encoder fault: {WHEELS[i]} {reason}; belt loop on feed-forward, adaptation held"
+            )
+        return not self.bad[i]
+
+    def _recover(self, i: int, step: float, reference_speed_radps: float) -> bool:
+        """A bad reading's period: good again after ``good_periods`` plausible ones."""
+        st = self.settings
+        jump = abs(step) > self.jump_bound_rad
         must_move = abs(reference_speed_radps) >= st.min_reference_speed_radps
-        name = WHEELS[i]
         expected = reference_speed_radps * self._period_s
-        if not self.bad[i]:
-            self._frozen[i] = self._frozen[i] + 1 if still and must_move else 0
-            speed = math.nan if speed_radps is None else speed_radps
-            last_speed, self._last_speed[i] = self._last_speed[i], speed
-            moved, says = self._window(i, step, 0.5 * (speed + last_speed) * self._period_s)
-            reason = None
-            if jump:
-                reason = f"jump of {step:+.3f} rad in one period (bound {self.jump_bound_rad:.3f})"
-            elif self._frozen[i] >= st.frozen_periods:
-                reason = (
-                    f"frozen for {self._frozen[i]} periods at thetadot_d "
-                    f"{reference_speed_radps:+.2f} rad/s"
-                )
-            elif self._stalled(moved, says):
-                reason = (
-                    f"stalled: angle moved {moved:+.3f} rad in {st.stall_periods} periods, "
-                    f"its speed reading says {says:+.3f} rad"
-                )
-            if reason is not None:
-                self.bad[i] = True
-                self._good[i] = self._frozen[i] = self._filled[i] = 0
-                self.detections += 1
-                self.pending.append(
-                    f"encoder fault: {name} {reason}; belt loop on feed-forward, adaptation held"
-                )
-            return not self.bad[i]
         follows = step * math.copysign(1.0, expected) >= st.recovery_motion_fraction * abs(expected)
         plausible = not jump and (follows if must_move else True)
         self._good[i] = self._good[i] + 1 if plausible else 0
@@ -181,21 +235,8 @@ class EncoderCheck:
             self.bad[i] = False
             self.resynced[i] = True
             self._good[i] = 0
-            self.pending.append(f"encoder recovered: {name} plausible again, re-synchronised")
+            self.pending.append(f"encoder recovered: {WHEELS[i]} plausible again, re-synchronised")
         return not self.bad[i]
-
-    def _window(self, i: int, step: float, integral: float) -> tuple[float, float]:
-        """Adds this period's moves; returns the window's (angle, speed integral) net moves.
-
-        Both are 0 until the window is full (after a reset or a detection).
-        """
-        w = self.settings.stall_periods
-        slot = self._filled[i] % w
-        self._moves[i][slot], self._integral[i][slot] = step, integral
-        self._filled[i] += 1
-        if self._filled[i] < w:
-            return 0.0, 0.0
-        return math.fsum(self._moves[i]), math.fsum(self._integral[i])
 
     def _stalled(self, moved: float, wanted: float) -> bool:
         """Whether a net move falls short of ``wanted`` (large enough to judge) by the fraction."""
