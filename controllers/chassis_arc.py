@@ -140,6 +140,13 @@ def regressor(
     return np.stack(cols, axis=1)
 
 
+def _floats(values: object) -> list[float]:
+    """Returns the values of an array as floats: one ``tolist`` (numpy's own conversion)."""
+    if type(values) is np.ndarray:
+        return values.tolist()
+    return [float(v) for v in values]  # type: ignore[attr-defined]
+
+
 class ChassisArc:
     """The chassis ARC law on plain floats (one ``step`` costs a few microseconds).
 
@@ -246,23 +253,26 @@ class ChassisArc:
             (u_x N, u_phi N m): total longitudinal force and total yaw moment to apply.
         """
         L, lam = self.lookahead_m, self.gains.lambda_1ps
-        x, y, phi = float(pose[0]), float(pose[1]), float(pose[2])
-        vx, vy, w = float(body_velocity[0]), float(body_velocity[1]), float(body_velocity[2])
+        x, y, phi = _floats(pose)
+        vx, vy, w = _floats(body_velocity)
+        ref_x, ref_y = _floats(ref_pos)
+        ref_vx, ref_vy = _floats(ref_vel)
+        ref_ax, ref_ay = _floats(ref_acc)
         c, s = math.cos(phi), math.sin(phi)
         # measured o_z and odot_z (v_y included: it is what the sensors see)
         ozx, ozy = x + L * c, y + L * s
         xd, yd = vx * c - vy * s, vx * s + vy * c
         ozdx, ozdy = xd - L * w * s, yd + L * w * c
-        ex, ey = ozx - float(ref_pos[0]), ozy - float(ref_pos[1])
+        ex, ey = ozx - ref_x, ozy - ref_y
         bound = self.max_error_m
         self.error_bounded = bound is not None and ex * ex + ey * ey > bound * bound
         if self.error_bounded:
             scale = bound / math.hypot(ex, ey)  # type: ignore[operator]
             ex, ey = ex * scale, ey * scale
-        edx, edy = ozdx - float(ref_vel[0]), ozdy - float(ref_vel[1])
+        edx, edy = ozdx - ref_vx, ozdy - ref_vy
         sx, sy = edx + lam * ex, edy + lam * ey
-        rvx, rvy = float(ref_vel[0]) - lam * ex, float(ref_vel[1]) - lam * ey
-        rax, ray = float(ref_acc[0]) - lam * edx, float(ref_acc[1]) - lam * edy
+        rvx, rvy = ref_vx - lam * ex, ref_vy - lam * ey
+        rax, ray = ref_ax - lam * edx, ref_ay - lam * edy
         hr1, nr1 = c * rvx + s * rvy, -s * rvx + c * rvy
         hr2, nr2 = c * rax + s * ray, -s * rax + c * ray
         hs, ns = c * sx + s * sy, -s * sx + c * sy

@@ -240,8 +240,9 @@ class CoordinatedArc(Controller):
         # the body acceleration the chassis command asks for (true dynamics, docs/model.md §3)
         body_accel = (u_x / th[0] + omega * v_y, u_phi / th[1])
         if self._motor_encoder:
-            angle = (obs.motor_angle_rad * self._inv_k).tolist()
-            speed = (obs.motor_speed_radps * self._inv_k).tolist()
+            inv_k = self._inv_k  # (float64 readings: the product numpy would give)
+            angle = [x * inv_k for x in obs.motor_angle_rad.tolist()]
+            speed = [x * inv_k for x in obs.motor_speed_radps.tolist()]
         else:
             angle, speed = obs.wheel_angle_rad.tolist(), obs.wheel_speed_radps.tolist()
         slip_filter = accel_filter = None
@@ -265,8 +266,8 @@ class CoordinatedArc(Controller):
 
     def notices(self) -> list[str]:
         """Returns the encoder and wheel fault detections and recoveries since the last call."""
-        if self._ctx is None:
-            return []
+        if self._ctx is None or not (self.belt.encoder_check.pending or self.wheel_check.pending):
+            return []  # (asked every period: nothing to take most of the time)
         return self.belt.encoder_check.take_notices() + self.wheel_check.take_notices()
 
     def internals(self) -> dict[str, float | np.ndarray]:

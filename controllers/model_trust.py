@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ssmr_mj.controllers.tyre import normalized_force
+from ssmr_mj.controllers.tyre import TWO_OVER_PI
 from ssmr_mj.errors import ConfigError
 from ssmr_mj.robot.params import CHI
 
@@ -80,6 +80,8 @@ class TyreModelTrust:
         self._m = mass_kg
         self._half_l = half_wheelbase_m
         self._k_s = slip_speed_constant_spm
+        self._g0 = TWO_OVER_PI * slip_speed_constant_spm  # G(0)
+        self._chi_half_l = tuple(CHI[i] * half_wheelbase_m for i in range(4))  # x_i
         self._ts = control_period_s
         self._gain = control_period_s / (settings.window_s + control_period_s)
         self.reset()
@@ -114,10 +116,16 @@ class TyreModelTrust:
             friction: f_k the controller assumes.
             loads_n: Nhat_i (4,), N.
         """
+        # normalized_force(s_x, s_y, k_s)[1] inlined, operation for operation (the same
+        # numbers; tests/controllers/test_model_trust.py checks it against the function)
+        k_s, g0 = self._k_s, self._g0
         total = 0.0
-        for i in range(4):
-            s_y = -(v_y + CHI[i] * self._half_l * omega)
-            total += normalized_force(slip_x_mps[i], s_y, self._k_s)[1] * friction * loads_n[i]
+        for i, x_i in enumerate(self._chi_half_l):
+            s_x = slip_x_mps[i]
+            s_y = -(v_y + x_i * omega)
+            a = math.sqrt(s_x * s_x + s_y * s_y)
+            g = TWO_OVER_PI * math.atan(k_s * a) / a if a > 1e-12 else g0
+            total += g * s_y * friction * loads_n[i]
         return total / self._m - omega * v_x
 
     def update(self, v_y: float, predicted_mps2: float) -> float:

@@ -94,15 +94,19 @@ class WheelCheck:
         st, command = self.settings, self._command
         if not st.enabled or command is None:
             return self.lost
+        min_command, lost = st.min_command_nm, self.lost
         for i in range(4):
             cmd = command[i]
-            if abs(cmd) < st.min_command_nm:
+            if abs(cmd) < min_command:
                 continue  # too small a command to judge the wheel by
             ratio = applied_nm[i] * cmd / (cmd * cmd)
             self.ratio[i] = ratio
-            if not self.lost[i]:
+            if not lost[i]:
                 low = ratio < st.lost_ratio and abs(applied_nm[i]) <= st.max_lost_torque_nm
-                self._low[i] = self._low[i] + 1 if low else 0
+                if not low:
+                    self._low[i] = 0
+                    continue
+                self._low[i] += 1
                 if self._low[i] >= st.detect_periods:
                     self.lost[i], self._low[i], self._good[i] = True, 0, 0
                     self.detections += 1

@@ -176,6 +176,7 @@ class SensorFaultController(Controller):
         self.plant = plant
         self.name = inner.name  # type: ignore[misc]
         self.description = inner.description  # type: ignore[misc]
+        self._inner_notices = getattr(inner, "notices", None)  # asked every period
 
     @property
     def gains(self) -> Any:
@@ -196,5 +197,5 @@ class SensorFaultController(Controller):
 
     def notices(self) -> list[str]:
         """Returns the wrapped controller's notices (none if it predates ``notices``)."""
-        notices = getattr(self.inner, "notices", None)
+        notices = self._inner_notices
         return notices() if notices is not None else []

@@ -65,25 +65,46 @@ FLAT_SIZE = sum(n for _, n in FLAT_LAYOUT)
 """Numbers in that buffer (44)."""
 
 
+_NEW = object.__new__
+(
+    _T_S,
+    _POSE,
+    _BODY_VELOCITY,
+    _WHEEL_ANGLE,
+    _WHEEL_SPEED,
+    _MOTOR_ANGLE,
+    _MOTOR_SPEED,
+    _SUSPENSION,
+    _GYRO,
+    _ACCEL,
+    _QUAT,
+    _LOADS,
+    _MOTOR_TORQUE,
+) = (getattr(Observation, name).__set__ for name in Observation.__slots__)
+"""The slots' own setters: the frozen ``__init__`` reaches each through ``object.__setattr__``
+(a name lookup a field); setting them directly builds the same object in half the time."""
+
+
 def from_flat(t_s: float, buf: np.ndarray) -> Observation:
     """Returns the observation whose arrays are views of ``buf``.
 
     One allocation per observation instead of one per array. ``buf`` holds FLAT_SIZE float64
     in ``FLAT_LAYOUT`` order and must belong to this observation alone (the plants make a new
-    one each period).
+    one each period). The object is ``Observation(t_s, buf[0:3], ...)``, its fields set
+    through their slots (the plants build one a period).
     """
-    return Observation(
-        t_s,
-        buf[0:3],
-        buf[3:6],
-        buf[6:10],
-        buf[10:14],
-        buf[14:18],
-        buf[18:22],
-        buf[22:26],
-        buf[26:29],
-        buf[29:32],
-        buf[32:36],
-        buf[36:40],
-        buf[40:44],
-    )
+    obs = _NEW(Observation)
+    _T_S(obs, t_s)
+    _POSE(obs, buf[0:3])
+    _BODY_VELOCITY(obs, buf[3:6])
+    _WHEEL_ANGLE(obs, buf[6:10])
+    _WHEEL_SPEED(obs, buf[10:14])
+    _MOTOR_ANGLE(obs, buf[14:18])
+    _MOTOR_SPEED(obs, buf[18:22])
+    _SUSPENSION(obs, buf[22:26])
+    _GYRO(obs, buf[26:29])
+    _ACCEL(obs, buf[29:32])
+    _QUAT(obs, buf[32:36])
+    _LOADS(obs, buf[36:40])
+    _MOTOR_TORQUE(obs, buf[40:44])
+    return obs

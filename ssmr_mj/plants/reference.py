@@ -184,6 +184,8 @@ class ReferencePlant:
     def step(self, motor_torque_nm: np.ndarray) -> Observation:
         """Holds (4,) motor torques, N m (clipped to the limit), for one control period."""
         lim = self._tau_max
+        if type(motor_torque_nm) is np.ndarray:
+            motor_torque_nm = motor_torque_nm.tolist()  # the same floats, without a loop
         tau = [min(max(float(x), -lim), lim) for x in motor_torque_nm]
         if len(tau) != 4:
             raise ConfigError(f"motor_torque_nm: need 4 values, got {len(tau)}")

@@ -4,10 +4,13 @@ import functools
 import math
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from ssmr_mj.controllers.model_trust import ModelTrustSettings, TyreModelTrust
 from ssmr_mj.controllers.tyre import normalized_force
 from ssmr_mj.errors import ConfigError
+from ssmr_mj.robot.params import CHI
 from ssmr_mj.run.scenario_run import run_scenario
 from ssmr_mj.scenario.core import load_scenario
 
@@ -71,6 +74,29 @@ def test_the_prediction_is_the_tyre_models_lateral_acceleration():
     assert got == pytest.approx(total / 18.0 - omega * v_x, rel=1e-12)
     # sliding to the left (v_y > 0) the tyres push right: the force term is negative
     assert trust.predicted_lateral_accel([0.0] * 4, 0.05, 0.0, 0.0, mu, loads) < -1.0
+
+
+_speed = st.floats(-3.0, 3.0)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4),
+    _speed,
+    _speed,
+    _speed,
+    st.lists(st.floats(0.0, 200.0), min_size=4, max_size=4),
+)
+def test_the_inlined_prediction_is_normalized_force_bit_for_bit(slips, v_y, v_x, omega, loads):
+    # predicted_lateral_accel inlines the tyre model (one call a period): the same numbers
+    trust, mu = _trust(), 0.6
+    total = 0.0
+    for i in range(4):
+        s_y = -(v_y + CHI[i] * 0.2 * omega)
+        total += normalized_force(slips[i], s_y, 90.0)[1] * mu * loads[i]
+    expected = total / 18.0 - omega * v_x
+    got = trust.predicted_lateral_accel(slips, v_y, v_x, omega, mu, loads)
+    assert math.copysign(1.0, got) == math.copysign(1.0, expected) and got == expected
 
 
 @functools.cache
