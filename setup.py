@@ -27,5 +27,11 @@ setup(
             extra_compile_args=FLAGS,
             optional=True,
         ),
+        Extension(
+            "ssmr_mj.controllers._belt_native",
+            ["controllers/_belt_native.c"],
+            extra_compile_args=FLAGS,
+            optional=True,
+        ),
     ]
 )

@@ -37,6 +37,11 @@ from ssmr_mj.controllers.encoder_check import EncoderCheck, EncoderCheckSettings
 from ssmr_mj.errors import ConfigError
 from ssmr_mj.robot.params import SIGMA, RobotParams
 
+try:  # the wheel loop compiled (setup.py); None: the Python loop below runs (same numbers)
+    from ssmr_mj.controllers import _belt_native as native
+except ImportError:  # pragma: no cover - only where no C compiler was found
+    native = None
+
 TWO_OVER_PI = 2.0 / math.pi
 
 DRIVE_PARAMETER_NAMES = ("J_eq", "A_f", "c_eq", "D")
@@ -154,6 +159,18 @@ class BeltArc:
             for j, g in enumerate(self.adaptation[0].gain)
             if g != 0.0
         )
+        self._native_consts = (
+            self.control_period_s,
+            self._half_ts,
+            self._r,
+            self._k,
+            gains.c_th_1ps,
+            gains.k_r_nmsprad,
+            gains.shaft_speed_scale_radps,
+            self._tau_max,
+            gains.max_angle_error_rad,
+            *self._sigma_half_b,
+        )
         self.reset()
 
     def reset(self) -> None:
@@ -207,6 +224,42 @@ class BeltArc:
         filt = ts / ((gn.accel_filter_s if accel_filter_s is None else accel_filter_s) + ts)
         slip_gain = ts / ((gn.slip_filter_s if slip_filter_s is None else slip_filter_s) + ts)
         command = self._command_accel and body_accel is not None
+        if native is not None:
+            # The loop below, compiled, operation for operation (the same numbers, bit for
+            # bit; tests/plants/test_native_kernels.py checks it); the encoder check is
+            # called back for each wheel.
+            a_x, a_w = body_accel if command else (0.0, 0.0)  # type: ignore[misc]
+            check = self.encoder_check
+            native.step(
+                force_n,
+                slip_mps,
+                v_x,
+                omega,
+                angle_rad,
+                speed_radps,
+                command,
+                a_x,
+                a_w,
+                hold,
+                filt,
+                slip_gain,
+                self._started,
+                (
+                    self.slip_reference_mps,
+                    self._slip_rate,
+                    self.reference_speed_radps,
+                    self.reference_angle_rad,
+                    self.reference_accel_radps2,
+                ),
+                (self.saturated, self.motor_torque_nm, self.sliding_radps),
+                self.adaptation,
+                self._adapt_steps,
+                check.update,
+                check.resynced,
+                self._native_consts,
+            )
+            self._started = True
+            return self.motor_torque_nm
         if command:
             # the chassis command's acceleration is known from the first step on
             a_x, a_w = body_accel  # type: ignore[misc]

@@ -1,7 +1,8 @@
 """The compiled kernels (setup.py) give the Python code's numbers, bit for bit.
 
-``ssmr_mj.plants._reference_native`` runs the reference plant's control period and
-``ssmr_mj.controllers._allocation_native`` the allocation (allocate, the load filter); each
+``ssmr_mj.plants._reference_native`` runs the reference plant's control period,
+``ssmr_mj.controllers._allocation_native`` the allocation (allocate, the load filter) and
+``ssmr_mj.controllers._belt_native`` the belt ARC's loop over the wheels; each
 module falls back to its Python code when the kernel could not be built. Both paths must give
 the same bytes: on real closed-loop runs (both plants) and on random inputs, saturated ones
 included.
@@ -20,8 +21,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ssmr_mj.controllers import allocation, tyre
+from ssmr_mj.controllers import allocation, belt_arc, tyre
 from ssmr_mj.controllers.allocation import AllocationSettings, ControlAllocation
+from ssmr_mj.controllers.belt_arc import BeltArc, BeltArcGains
+from ssmr_mj.controllers.encoder_check import EncoderCheckSettings
 from ssmr_mj.plants import reference
 from ssmr_mj.plants.reference import ReferencePlant
 from ssmr_mj.robot.params import GRAVITY_MPS2, RobotParams
@@ -44,22 +47,24 @@ def test_the_kernels_are_built_where_a_compiler_is():
     # `make` (pip install -e .) builds them; a silent fallback would be 10x slower.
     assert reference.native is not None, "ssmr_mj/plants/_reference_native.c did not build"
     assert allocation.native is not None, "controllers/_allocation_native.c did not build"
+    assert belt_arc.native is not None, "controllers/_belt_native.c did not build"
 
 
 needs_kernels = pytest.mark.skipif(
-    reference.native is None or allocation.native is None, reason="kernels not built"
+    reference.native is None or allocation.native is None or belt_arc.native is None,
+    reason="kernels not built",
 )
 
 
 @contextlib.contextmanager
 def python_code():
     """Runs the block on the Python loops (the fallback of a machine without a compiler)."""
-    saved = reference.native, allocation.native
-    reference.native = allocation.native = None
+    saved = reference.native, allocation.native, belt_arc.native
+    reference.native = allocation.native = belt_arc.native = None
     try:
         yield
     finally:
-        reference.native, allocation.native = saved
+        reference.native, allocation.native, belt_arc.native = saved
 
 
 def _series_bytes(result, extra) -> dict[str, bytes]:
@@ -236,3 +241,110 @@ def test_the_load_filter_is_the_python_filter(readings):
         assert (estimates[0] is None) == (estimates[1] is None)
         if estimates[0] is not None:
             assert np.array(estimates[0]).tobytes() == np.array(estimates[1]).tobytes()
+
+
+@needs_kernels
+@pytest.mark.parametrize(
+    "events",
+    [
+        [{"kind": "wheel_torque_loss", "t_s": 1.0, "wheel": "fl", "duration_s": 1.5}],
+        [
+            {"kind": "encoder_dropout", "t_s": 1.0, "wheel": "fr", "duration_s": 0.4},
+            {"kind": "encoder_noise", "t_s": 2.0, "speed_std_radps": 0.5},
+        ],
+    ],
+    ids=["lost-wheel", "encoder-faults"],
+)
+def test_fault_runs_are_bit_identical_to_the_python_code(events):
+    # the belt loop's held adaptation (a lost wheel) and its feed-forward-only wheels (bad
+    # readings), with the notices they raise
+    from ssmr_mj.run.scenario_run import run_scenario
+    from ssmr_mj.scenario.core import scenario_from_dict
+
+    data = {"plant": "reference", "trajectory": {"kind": "s"}, "duration_s": 4.0}
+    scenario = scenario_from_dict({**data, "events": events})
+
+    def run() -> tuple[dict[str, bytes], list]:
+        outcome = run_scenario(scenario, record_internals=True)
+        assert outcome.status == "completed", outcome.reason
+        return _series_bytes(outcome.result, []), outcome.events
+
+    native = run()
+    with python_code():
+        python = run()
+    assert [k for k in native[0] if native[0][k] != python[0][k]] == []
+    assert native[1] == python[1]
+    assert any("controller:" in message for _, message in native[1])  # a detection ran
+
+
+BELT_STATE = (
+    "reference_speed_radps",
+    "reference_angle_rad",
+    "reference_accel_radps2",
+    "sliding_radps",
+    "motor_torque_nm",
+    "saturated",
+    "slip_reference_mps",
+    "_slip_rate",
+    "_started",
+)
+
+wheel_values = st.lists(st.floats(-30.0, 30.0), min_size=4, max_size=4)
+
+
+@needs_kernels
+@settings(max_examples=150, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.lists(st.floats(-300, 300), min_size=4, max_size=4),  # F_xi*
+            st.lists(st.floats(-0.5, 0.5), min_size=4, max_size=4),  # s_x*
+            st.floats(-2, 2),  # v_x
+            st.floats(-3, 3),  # omega
+            wheel_values,  # angles: jumps too (a bad reading)
+            wheel_values,  # speeds
+            st.one_of(st.none(), st.tuples(st.floats(-5, 5), st.floats(-9, 9))),
+            st.one_of(st.none(), st.lists(st.booleans(), min_size=4, max_size=4)),
+            st.one_of(st.none(), st.floats(0.0, 0.1)),
+            st.one_of(st.none(), st.floats(0.0, 0.1)),
+        ),
+        min_size=1,
+        max_size=12,
+    ),
+    st.sampled_from(["command", "measured"]),
+    st.booleans(),
+    st.sampled_from([1.0, 0.05]),
+)
+def test_the_belt_step_is_the_python_loop(calls, accel_reference, check, max_error):
+    gains = BeltArcGains(
+        accel_reference=accel_reference,
+        encoder_check=EncoderCheckSettings(enabled=check, stall_periods=3),
+        max_angle_error_rad=max_error,
+        gamma=(0.0, 0.01, 0.05, 2.0),  # A_f adapts too: its bounds are reached
+    )
+    pair = [BeltArc(gains, ROBOT, 0.01), BeltArc(gains, ROBOT, 0.01)]
+    for call in calls:
+        native = pair[0].step(*call)
+        with python_code():
+            python = pair[1].step(*call)
+        assert np.array(native).tobytes() == np.array(python).tobytes()
+        for name in BELT_STATE:
+            got, want = (np.array(getattr(b, name), dtype=float) for b in pair)
+            assert got.tobytes() == want.tobytes(), name
+        for a, b in zip(pair[0].adaptation, pair[1].adaptation, strict=True):
+            assert np.array(a.estimate).tobytes() == np.array(b.estimate).tobytes()
+            assert a.projected == b.projected
+        checks = [b.encoder_check for b in pair]
+        assert checks[0].bad == checks[1].bad and checks[0].pending == checks[1].pending
+
+
+@needs_kernels
+def test_the_belt_step_fails_like_the_python_loop_on_a_zero_speed_scale():
+    errors = []
+    for native in (True, False):
+        belt = BeltArc(BeltArcGains(shaft_speed_scale_radps=0.0), ROBOT, 0.01)
+        with contextlib.nullcontext() if native else python_code():
+            with pytest.raises(ZeroDivisionError) as error:
+                belt.step([1.0] * 4, [0.01] * 4, 0.5, 0.1, [0.0] * 4, [1.0] * 4, (0.1, 0.2))
+        errors.append((str(error.value), belt.reference_speed_radps, belt.reference_angle_rad))
+    assert errors[0] == errors[1]

@@ -1,0 +1,351 @@
+/* The belt-drive ARC's control period in C: BeltArc.step's loop over the four wheels,
+ * operation for operation.
+ *
+ * Each expression is the Python one with the same floating-point operations in the same order
+ * (left to right, as Python evaluates them), built with -ffp-contract=off (no fused
+ * multiply-add), calling the same libm atan as Python's math module, and with Python's
+ * min/max/abs/copysign/sum semantics (NaN included): the numbers are the Python code's, bit for
+ * bit (tests/plants/test_native_kernels.py runs both). Where Python would raise (a division by
+ * zero) this raises the same exception, with the state lists as Python leaves them. The encoder
+ * check stays Python: its ``update`` is called back for each wheel, in the Python order.
+ *
+ * step(force, slip, v_x, omega, angle, speed, command, a_x, a_w, hold, filt, slip_gain,
+ *      started, state, out, adaptation, steps, update, resynced, consts) -> None
+ *     force, slip, angle, speed: sequences of 4 floats (F_xi*, s_x*, theta_i, thetadot_i);
+ *     command: thetaddot_d from (a_x, a_w) (else from the measured speeds); hold: None or 4
+ *     flags; filt, slip_gain: the two filter gains; started: not the first step;
+ *     state: (slip_f, slip_rate, ref_w, ref_a, ref_acc), lists of 4, updated in place;
+ *     out: (saturated, torque, sliding), lists of 4, written; adaptation: the 4
+ *     ProjectedAdaptation objects (estimate, lower, upper, projected read and written);
+ *     steps: ((j, T_s Gamma_j), ...) of the adapted parameters; update: EncoderCheck.update;
+ *     resynced: EncoderCheck.resynced; consts: (T_s, T_s / 2, r, k, c_th, k_r, w0, tau_max,
+ *     max_angle_error, sigma_0 b/2, ..., sigma_3 b/2).
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+
+static const double TWO_OVER_PI = 2.0 / 3.141592653589793;
+
+static PyObject *s_estimate, *s_lower, *s_upper, *s_projected;
+
+static int get_double(PyObject *obj, double *out) {
+    *out = PyFloat_AsDouble(obj);
+    return (*out == -1.0 && PyErr_Occurred()) ? -1 : 0;
+}
+
+/* Python's a / b for floats: ZeroDivisionError when b is zero. */
+static int py_divide(double a, double b, double *out) {
+    if (b == 0.0) {
+        PyErr_SetString(PyExc_ZeroDivisionError, "float division by zero");
+        return -1;
+    }
+    *out = a / b;
+    return 0;
+}
+
+/* The 4 items of a list (borrowed), or -1 with TypeError. */
+static int list4(PyObject *obj, PyObject ***items, const char *name) {
+    if (!PyList_Check(obj) || PyList_GET_SIZE(obj) != 4) {
+        PyErr_Format(PyExc_TypeError, "belt step: %s must be a list of 4", name);
+        return -1;
+    }
+    *items = ((PyListObject *)obj)->ob_item;
+    return 0;
+}
+
+static int read_list(PyObject *obj, double *out, const char *name) {
+    PyObject **items;
+    if (list4(obj, &items, name)) return -1;
+    for (int i = 0; i < 4; i++)
+        if (get_double(items[i], &out[i])) return -1;
+    return 0;
+}
+
+/* list[i] = value (a new float). */
+static int set_float(PyObject *list, Py_ssize_t i, double value) {
+    PyObject *v = PyFloat_FromDouble(value);
+    if (v == NULL) return -1;
+    return PyList_SetItem(list, i, v); /* steals v */
+}
+
+static int write_list(PyObject *list, const double *values) {
+    for (int i = 0; i < 4; i++)
+        if (set_float(list, i, values[i])) return -1;
+    return 0;
+}
+
+/* The sequence's 4 items as a fast sequence (new reference) and their values. */
+static PyObject *read_seq(PyObject *obj, double *out, const char *name) {
+    PyObject *seq = PySequence_Fast(obj, name);
+    if (seq == NULL) return NULL;
+    if (PySequence_Fast_GET_SIZE(seq) < 4) {
+        Py_DECREF(seq);
+        PyErr_Format(PyExc_IndexError, "belt step: %s has fewer than 4 values", name);
+        return NULL;
+    }
+    PyObject **items = PySequence_Fast_ITEMS(seq);
+    for (int i = 0; i < 4; i++) {
+        if (get_double(items[i], &out[i])) {
+            Py_DECREF(seq);
+            return NULL;
+        }
+    }
+    return seq;
+}
+
+/* One adaptation step of wheel ad's estimate (ProjectedAdaptation.update, the Gamma_j != 0). */
+static int adapt(PyObject *ad, PyObject *est, double *e, PyObject *steps, const double *eta) {
+    PyObject *lower = PyObject_GetAttr(ad, s_lower);
+    PyObject *upper = lower ? PyObject_GetAttr(ad, s_upper) : NULL;
+    PyObject *proj = upper ? PyObject_GetAttr(ad, s_projected) : NULL;
+    int failed = proj == NULL;
+    Py_ssize_t n = failed ? 0 : PyTuple_GET_SIZE(steps);
+    for (Py_ssize_t s = 0; s < n && !failed; s++) {
+        PyObject *pair = PyTuple_GET_ITEM(steps, s);
+        long j = PyLong_AsLong(PyTuple_GET_ITEM(pair, 0));
+        double ts_gain, lo, hi;
+        if ((j == -1 && PyErr_Occurred()) || get_double(PyTuple_GET_ITEM(pair, 1), &ts_gain)) {
+            failed = 1;
+            break;
+        }
+        if (get_double(PyList_GET_ITEM(lower, j), &lo)
+            || get_double(PyList_GET_ITEM(upper, j), &hi)) {
+            failed = 1;
+            break;
+        }
+        double value = e[j] + ts_gain * eta[j];
+        int at_bound = 1;
+        if (value < lo)
+            value = lo;
+        else if (value > hi)
+            value = hi;
+        else
+            at_bound = 0;
+        e[j] = value;
+        failed = PyList_SetItem(proj, j, Py_NewRef(at_bound ? Py_True : Py_False))
+                 || set_float(est, j, value);
+    }
+    Py_XDECREF(lower);
+    Py_XDECREF(upper);
+    Py_XDECREF(proj);
+    return failed ? -1 : 0;
+}
+
+static PyObject *py_step(PyObject *module, PyObject *const *args, Py_ssize_t nargs) {
+    (void)module;
+    if (nargs != 20) {
+        PyErr_Format(PyExc_TypeError, "step: need 20 arguments, got %zd", nargs);
+        return NULL;
+    }
+    double force[4], slip[4], angle[4], speed[4], v_x, omega, a_x = 0.0, a_w = 0.0, filt,
+        slip_gain, c[18];
+    int command = PyObject_IsTrue(args[6]);
+    int started = PyObject_IsTrue(args[12]);
+    if (command < 0 || started < 0) return NULL;
+    PyObject *state = args[13], *out = args[14], *adaptation = args[15], *steps = args[16];
+    PyObject *update = args[17], *resynced = args[18], *consts = args[19], *hold = args[9];
+    if (!PyTuple_Check(state) || PyTuple_GET_SIZE(state) != 5 || !PyTuple_Check(out)
+        || PyTuple_GET_SIZE(out) != 3 || !PyTuple_Check(consts) || PyTuple_GET_SIZE(consts) != 13
+        || !PyTuple_Check(steps) || !PyList_Check(adaptation) || PyList_GET_SIZE(adaptation) != 4
+        || !PyList_Check(resynced) || PyList_GET_SIZE(resynced) != 4) {
+        PyErr_SetString(PyExc_TypeError, "step: bad state, out, consts, steps or adaptation");
+        return NULL;
+    }
+    for (int n = 0; n < 13; n++)
+        if (get_double(PyTuple_GET_ITEM(consts, n), &c[n])) return NULL;
+    const double ts = c[0], half_ts = c[1], r = c[2], k = c[3], c_th = c[4], k_r = c[5],
+                 w0 = c[6], lim = c[7], max_e = c[8];
+    const double *sigma_half_b = &c[9];
+    const double neg_lim = -lim;
+    if (get_double(args[2], &v_x) || get_double(args[3], &omega) || get_double(args[10], &filt)
+        || get_double(args[11], &slip_gain))
+        return NULL;
+    if (command && (get_double(args[7], &a_x) || get_double(args[8], &a_w))) return NULL;
+    double slip_f[4], slip_rate[4], ref_w[4], ref_a[4], ref_acc[4];
+    PyObject *l_slip_f = PyTuple_GET_ITEM(state, 0), *l_rate = PyTuple_GET_ITEM(state, 1),
+             *l_ref_w = PyTuple_GET_ITEM(state, 2), *l_ref_a = PyTuple_GET_ITEM(state, 3),
+             *l_ref_acc = PyTuple_GET_ITEM(state, 4);
+    PyObject *l_sat = PyTuple_GET_ITEM(out, 0), *l_torque = PyTuple_GET_ITEM(out, 1),
+             *l_sliding = PyTuple_GET_ITEM(out, 2);
+    PyObject **unused;
+    if (read_list(l_slip_f, slip_f, "slip_f") || read_list(l_rate, slip_rate, "slip_rate")
+        || read_list(l_ref_w, ref_w, "ref_w") || read_list(l_ref_a, ref_a, "ref_a")
+        || read_list(l_ref_acc, ref_acc, "ref_acc") || list4(l_sat, &unused, "saturated")
+        || list4(l_torque, &unused, "torque") || list4(l_sliding, &unused, "sliding"))
+        return NULL;
+    PyObject *force_seq = read_seq(args[0], force, "force_n");
+    if (force_seq == NULL) return NULL;
+    PyObject *slip_seq = read_seq(args[1], slip, "slip_mps");
+    PyObject *angle_seq = slip_seq ? read_seq(args[4], angle, "angle_rad") : NULL;
+    PyObject *speed_seq = angle_seq ? read_seq(args[5], speed, "speed_radps") : NULL;
+    int failed = speed_seq == NULL;
+    for (int i = 0; i < 4 && !failed; i++) {
+        const double sb = sigma_half_b[i];
+        double sf, rate, wd = 0.0, q = 0.0;
+        if (started) {
+            double old = slip_f[i];
+            slip_f[i] = sf = old + slip_gain * (slip[i] - old);
+            if (py_divide(sf - old, ts, &q)) goto fail;
+            slip_rate[i] = rate = slip_rate[i] + filt * (q - slip_rate[i]);
+        } else {
+            slip_f[i] = sf = slip[i];
+            slip_rate[i] = rate = 0.0;
+        }
+        if (py_divide(v_x + sb * omega + sf, r, &wd)) goto fail;
+        if (command && py_divide(a_x + sb * a_w + rate, r, &ref_acc[i])) goto fail;
+        const double th = angle[i];
+        if (started) {
+            ref_a[i] += half_ts * (wd + ref_w[i]);
+            if (!command) {
+                if (py_divide(wd - ref_w[i], ts, &q)) goto fail;
+                ref_acc[i] += filt * (q - ref_acc[i]);
+            }
+        } else {
+            ref_a[i] = th;
+            if (!command) ref_acc[i] = 0.0;
+        }
+        ref_w[i] = wd;
+        const double w = speed[i];
+        /* update(i, angle_rad[i], wd, speed_radps[i]), the reading's own objects */
+        PyObject *call_args[4];
+        call_args[0] = PyLong_FromLong(i);
+        call_args[1] = PySequence_Fast_ITEMS(angle_seq)[i];
+        call_args[2] = PyFloat_FromDouble(wd);
+        call_args[3] = PySequence_Fast_ITEMS(speed_seq)[i];
+        PyObject *verdict = NULL;
+        if (call_args[0] != NULL && call_args[2] != NULL)
+            verdict = PyObject_Vectorcall(update, call_args, 4, NULL);
+        Py_XDECREF(call_args[0]);
+        Py_XDECREF(call_args[2]);
+        if (verdict == NULL) goto fail;
+        int good = PyObject_IsTrue(verdict);
+        Py_DECREF(verdict);
+        if (good < 0) goto fail;
+        PyObject *ad = PyList_GET_ITEM(adaptation, i);
+        PyObject *est = PyObject_GetAttr(ad, s_estimate);
+        if (est == NULL) goto fail;
+        double e[4];
+        if (read_list(est, e, "estimate")) {
+            Py_DECREF(est);
+            goto fail;
+        }
+        double tau = 0.0, wheel_torque;
+        if (!good) {
+            /* Bad reading: feed-forward only (sum(p * q ...) adds from 0.0, left to right) */
+            double atan_arg = 0.0;
+            if (py_divide(wd, w0, &atan_arg)) {
+                Py_DECREF(est);
+                goto fail;
+            }
+            const double psi[4] = {ref_acc[i], TWO_OVER_PI * atan(atan_arg), wd, 1.0};
+            double dot = 0.0;
+            for (int j = 0; j < 4; j++) dot += psi[j] * e[j];
+            Py_DECREF(est);
+            if (py_divide(r * force[i] + dot, k, &tau)) goto fail;
+            double clipped = neg_lim > tau ? neg_lim : tau; /* max(tau, -lim) */
+            clipped = lim < clipped ? lim : clipped;         /* min(., lim) */
+            if (PyList_SetItem(l_sat, i, PyBool_FromLong(fabs(tau) > lim))
+                || set_float(l_torque, i, clipped) || set_float(l_sliding, i, 0.0)) {
+                goto fail;
+            }
+            continue;
+        }
+        int resync = PyObject_IsTrue(PyList_GET_ITEM(resynced, i));
+        if (resync < 0) {
+            Py_DECREF(est);
+            goto fail;
+        }
+        if (resync) ref_a[i] = th;
+        double err = th - ref_a[i];
+        if (fabs(err) > max_e) {
+            err = copysign(max_e, err);
+            ref_a[i] = th - err;
+        }
+        const double ed = w - wd;
+        const double s_th = ed + c_th * err;
+        const double psi0 = ref_acc[i] - c_th * ed;
+        double atan_arg = 0.0;
+        if (py_divide(w, w0, &atan_arg)) {
+            Py_DECREF(est);
+            goto fail;
+        }
+        const double psi1 = TWO_OVER_PI * atan(atan_arg);
+        wheel_torque = r * force[i] + psi0 * e[0] + psi1 * e[1] + w * e[2] + 1.0 * e[3] - k_r * s_th;
+        if (py_divide(wheel_torque, k, &tau)) {
+            Py_DECREF(est);
+            goto fail;
+        }
+        double clipped = neg_lim > tau ? neg_lim : tau;
+        clipped = lim < clipped ? lim : clipped;
+        if (PyList_SetItem(l_sat, i, PyBool_FromLong(fabs(tau) > lim))
+            || set_float(l_torque, i, clipped) || set_float(l_sliding, i, s_th)) {
+            Py_DECREF(est);
+            goto fail;
+        }
+        int held = 0;
+        if (hold != Py_None) {
+            PyObject *flag = PySequence_GetItem(hold, i);
+            if (flag == NULL) {
+                Py_DECREF(est);
+                goto fail;
+            }
+            held = PyObject_IsTrue(flag);
+            Py_DECREF(flag);
+            if (held < 0) {
+                Py_DECREF(est);
+                goto fail;
+            }
+        }
+        if (!held) {
+            const double eta[4] = {-psi0 * s_th, -psi1 * s_th, -w * s_th, -s_th};
+            if (adapt(ad, est, e, steps, eta)) {
+                Py_DECREF(est);
+                goto fail;
+            }
+        }
+        Py_DECREF(est);
+        continue;
+    fail:
+        failed = 1;
+    }
+    Py_XDECREF(force_seq);
+    Py_XDECREF(slip_seq);
+    Py_XDECREF(angle_seq);
+    Py_XDECREF(speed_seq);
+    /* the state lists hold what the Python loop had written when it stopped (raised or not) */
+    PyObject *type = NULL, *value = NULL, *traceback = NULL;
+    if (failed) PyErr_Fetch(&type, &value, &traceback);
+    int written = write_list(l_slip_f, slip_f) || write_list(l_rate, slip_rate)
+                  || write_list(l_ref_w, ref_w) || write_list(l_ref_a, ref_a)
+                  || write_list(l_ref_acc, ref_acc);
+    if (failed) {
+        if (written) PyErr_Clear();
+        PyErr_Restore(type, value, traceback);
+        return NULL;
+    }
+    if (written) return NULL;
+    Py_RETURN_NONE;
+}
+
+static PyMethodDef methods[] = {
+    {"step", (PyCFunction)(void (*)(void))py_step, METH_FASTCALL,
+     "BeltArc.step's loop over the wheels, compiled (see the source)."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module_def = {
+    PyModuleDef_HEAD_INIT, "_belt_native",
+    "BeltArc.step's loop over the four wheels, compiled (ssmr_mj.controllers.belt_arc).",
+    -1, methods,
+    NULL, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC PyInit__belt_native(void) {
+    s_estimate = PyUnicode_InternFromString("estimate");
+    s_lower = PyUnicode_InternFromString("lower");
+    s_upper = PyUnicode_InternFromString("upper");
+    s_projected = PyUnicode_InternFromString("projected");
+    if (!s_estimate || !s_lower || !s_upper || !s_projected) return NULL;
+    return PyModule_Create(&module_def);
+}
