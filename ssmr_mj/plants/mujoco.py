@@ -266,18 +266,37 @@ class Simulation:
             PhysicsError: if the state became non-finite or MuJoCo warned of instability.
         """
         d = self.data
-        if not np.isfinite(motor_torque_nm).all():
-            raise PhysicsError(self.time_s, f"non-finite motor torque command {motor_torque_nm}")
-        np.clip(motor_torque_nm, -self._torque_limit, self._torque_limit, out=d.ctrl)
+        # The command as floats, its test and its clip in Python: a numpy call costs more than
+        # the four numbers (np.clip of finite values is this min / max, bit for bit).
+        command = (
+            motor_torque_nm.tolist()
+            if type(motor_torque_nm) is np.ndarray and motor_torque_nm.ndim == 1
+            else None
+        )
+        if command is None or not all(map(math.isfinite, command)):
+            if not np.isfinite(motor_torque_nm).all():
+                raise PhysicsError(
+                    self.time_s, f"non-finite motor torque command {motor_torque_nm}"
+                )
+            np.clip(motor_torque_nm, -self._torque_limit, self._torque_limit, out=d.ctrl)
+        else:
+            lim = self._torque_limit
+            d.ctrl[:] = [min(max(x, -lim), lim) for x in command]
         # Sliding soft contacts bounce at ~100 Hz (mjcf/README.md): a load sampled once per
-        # period would alias it, so the loads are averaged over every physics step instead.
+        # period would alias it, so the loads are averaged over every physics step instead
+        # (summed in floats from 0.0 in step order, then divided: numpy's np.add and /).
         model, step = self.model, mujoco.mj_step
         loads = d.sensordata[self._load_slice]  # a view: refreshed by every mj_step
-        total = np.zeros(4)
+        t0 = t1 = t2 = t3 = 0.0
         for _ in range(self._n_sub):
             step(model, d)
-            np.add(total, loads, out=total)
-        self._mean_load = total / self._n_sub
+            l0, l1, l2, l3 = loads.tolist()
+            t0 += l0
+            t1 += l1
+            t2 += l2
+            t3 += l3
+        n = self._n_sub
+        self._mean_load = [t0 / n, t1 / n, t2 / n, t3 / n]
         self._check()
         return self.observe()
 
@@ -290,7 +309,7 @@ class Simulation:
         # MuJoCo's warning counters only grow between resets: a new warning of any kind
         # raises their sum, so one sum per period tells whether to look at which.
         counts = d.warning.number
-        if counts.sum() != self._warning_total:
+        if sum(counts.tolist()) != self._warning_total:
             new = np.flatnonzero(counts != self._warning_counts)
             self._sync_warnings()
             for index in new:
@@ -298,8 +317,9 @@ class Simulation:
                 if cause is not None:
                     raise PhysicsError(self.time_s, f"MuJoCo warning: {cause}")
         qpos, qvel = d.qpos, d.qvel
-        # NaN and inf propagate through a sum (an overflow to inf only costs the exact test).
-        if not math.isfinite(qpos.sum() + qvel.sum()) and not (
+        # NaN and inf propagate through a sum in any order (an overflow to inf only costs the
+        # exact test), so the floats' sum decides as numpy's would.
+        if not math.isfinite(sum(qpos.tolist()) + sum(qvel.tolist())) and not (
             np.isfinite(qpos).all() and np.isfinite(qvel).all()
         ):
             raise PhysicsError(self.time_s, "non-finite state")
@@ -309,8 +329,7 @@ class Simulation:
     # --- observation ------------------------------------------------------------------------
     def yaw_rad(self) -> float:
         """Returns the chassis heading, rad, unwrapped across turns."""
-        q = self.data.qpos[self._root_q + 3 : self._root_q + 7]
-        w, x, y, z = q
+        w, x, y, z = self.data.qpos[self._root_q + 3 : self._root_q + 7].tolist()
         yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
         step = yaw - self._last_yaw
         if step > math.pi:
@@ -328,19 +347,18 @@ class Simulation:
         """
         d = self.data
         q, v = self._root_q, self._root_v
-        qpos, qvel = d.qpos, d.qvel
         yaw = self.yaw_rad()
         c, s = math.cos(yaw), math.sin(yaw)
-        vx_w, vy_w = qvel[v], qvel[v + 1]
-        xmat = d.xmat[1]
-        w_local = qvel[v + 3 : v + 6]
-        omega = xmat[6] * w_local[0] + xmat[7] * w_local[1] + xmat[8] * w_local[2]
+        # floats, not numpy scalars: the same products and sums, a fraction of the cost
+        x_w, y_w = d.qpos[q : q + 2].tolist()
+        vx_w, vy_w, _, w0, w1, w2 = d.qvel[v : v + 6].tolist()
+        xmat = d.xmat[1].tolist()
+        omega = xmat[6] * w0 + xmat[7] * w1 + xmat[8] * w2
         buf = np.empty(FLAT_SIZE)
-        buf[0:6] = (qpos[q], qpos[q + 1], yaw, c * vx_w + s * vy_w, -s * vx_w + c * vy_w, omega)
+        buf[0:6] = (x_w, y_w, yaw, c * vx_w + s * vy_w, -s * vx_w + c * vy_w, omega)
         np.take(d.sensordata, self._s_observed, out=buf[6 : 6 + _OBS_SENSORS])
-        damper = buf[22:26]
-        np.subtract(self.robot.damper_length_m, damper, out=damper)
-        np.multiply(damper, self._deflection_gain, out=damper)  # now the deflection
+        length, gain = self.robot.damper_length_m, self._deflection_gain
+        buf[22:26] = [(length - x) * gain for x in buf[22:26].tolist()]  # the deflection
         buf[36:40] = self._mean_load
         buf[40:44] = d.ctrl
         return from_flat(float(d.time), buf)
