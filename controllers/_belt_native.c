@@ -7,7 +7,8 @@
  * min/max/abs/copysign/sum semantics (NaN included): the numbers are the Python code's, bit for
  * bit (tests/plants/test_native_kernels.py runs both). Where Python would raise (a division by
  * zero) this raises the same exception, with the state lists as Python leaves them. The encoder
- * check stays Python: its ``update`` is called back for each wheel, in the Python order.
+ * check is called for each wheel in the Python order: its healthy path compiled (check_update),
+ * its recovery and detections (messages, counters) the Python methods.
  *
  * step(force, slip, v_x, omega, angle, speed, command, a_x, a_w, hold, filt, slip_gain,
  *      started, state, out, adaptation, steps, update, resynced, consts) -> None
@@ -17,7 +18,8 @@
  *     state: (slip_f, slip_rate, ref_w, ref_a, ref_acc), lists of 4, updated in place;
  *     out: (saturated, torque, sliding), lists of 4, written; adaptation: the 4
  *     ProjectedAdaptation objects (estimate, lower, upper, projected read and written);
- *     steps: ((j, T_s Gamma_j), ...) of the adapted parameters; update: EncoderCheck.update;
+ *     steps: ((j, T_s Gamma_j), ...) of the adapted parameters; update: EncoderCheck.update,
+ *     or EncoderCheck's native context (check_update below: the same method compiled);
  *     resynced: EncoderCheck.resynced; consts: (T_s, T_s / 2, r, k, c_th, k_r, w0, tau_max,
  *     max_angle_error, sigma_0 b/2, ..., sigma_3 b/2).
  */
@@ -132,6 +134,143 @@ static int adapt(PyObject *ad, PyObject *est, double *e, PyObject *steps, const 
     return failed ? -1 : 0;
 }
 
+/* EncoderCheck.update, compiled up to its verdict's rare paths: the healthy reading's
+ * bookkeeping and stall test here, operation for operation, the recovery (_recover) and a
+ * detection (_judge) called back with the state as the Python method leaves it for them.
+ * context: ((last, frozen, last_speed, filled, moves, integral, bad, resynced),
+ *           (enabled, frozen_tol, min_reference, frozen_periods, stall_periods,
+ *            stall_min_motion, stall_fraction, lazy_sums, jump_bound, period_s),
+ *           _recover, _judge, math.fsum)
+ * Returns 1 (use the reading), 0 (bad) or -1 with an exception set. */
+typedef struct {
+    PyObject *last, *frozen, *last_speed, *filled, *moves, *integral, *bad, *resynced;
+    PyObject *recover, *judge, *fsum;
+    int enabled, lazy;
+    long frozen_periods, w;
+    double frozen_tol, min_ref, stall_min, stall_fraction, jump_bound, period;
+} Check;
+
+static int check_context(PyObject *ctx, Check *c) {
+    if (!PyTuple_Check(ctx) || PyTuple_GET_SIZE(ctx) != 5) goto bad;
+    PyObject *lists = PyTuple_GET_ITEM(ctx, 0), *k = PyTuple_GET_ITEM(ctx, 1);
+    if (!PyTuple_Check(lists) || PyTuple_GET_SIZE(lists) != 8 || !PyTuple_Check(k)
+        || PyTuple_GET_SIZE(k) != 10)
+        goto bad;
+    PyObject **l = &c->last;
+    for (int n = 0; n < 8; n++) {
+        l[n] = PyTuple_GET_ITEM(lists, n);
+        if (!PyList_Check(l[n]) || PyList_GET_SIZE(l[n]) != 4) goto bad;
+    }
+    for (int n = 0; n < 4; n++)
+        if (!PyList_Check(PyList_GET_ITEM(c->moves, n))
+            || !PyList_Check(PyList_GET_ITEM(c->integral, n)))
+            goto bad;
+    c->recover = PyTuple_GET_ITEM(ctx, 2);
+    c->judge = PyTuple_GET_ITEM(ctx, 3);
+    c->fsum = PyTuple_GET_ITEM(ctx, 4);
+    c->enabled = PyObject_IsTrue(PyTuple_GET_ITEM(k, 0));
+    c->lazy = PyObject_IsTrue(PyTuple_GET_ITEM(k, 7));
+    if (c->enabled < 0 || c->lazy < 0) return -1;
+    c->frozen_periods = PyLong_AsLong(PyTuple_GET_ITEM(k, 3));
+    c->w = PyLong_AsLong(PyTuple_GET_ITEM(k, 4));
+    if (PyErr_Occurred()) return -1;
+    if (c->w < 1) goto bad;
+    if (get_double(PyTuple_GET_ITEM(k, 1), &c->frozen_tol)
+        || get_double(PyTuple_GET_ITEM(k, 2), &c->min_ref)
+        || get_double(PyTuple_GET_ITEM(k, 5), &c->stall_min)
+        || get_double(PyTuple_GET_ITEM(k, 6), &c->stall_fraction)
+        || get_double(PyTuple_GET_ITEM(k, 8), &c->jump_bound)
+        || get_double(PyTuple_GET_ITEM(k, 9), &c->period))
+        return -1;
+    return 0;
+bad:
+    PyErr_SetString(PyExc_TypeError, "belt step: bad encoder check context");
+    return -1;
+}
+
+/* The verdict of a Python callback f(i, step, reference_speed[, jump, moved, says]). */
+static int call_verdict(PyObject *f, int i, double step, double wd, int n, int jump, double moved,
+                        double says) {
+    PyObject *a[6] = {PyLong_FromLong(i), PyFloat_FromDouble(step), PyFloat_FromDouble(wd),
+                      Py_NewRef(jump ? Py_True : Py_False), PyFloat_FromDouble(moved),
+                      PyFloat_FromDouble(says)};
+    int result = -1;
+    if (a[0] && a[1] && a[2] && a[4] && a[5]) {
+        PyObject *verdict = PyObject_Vectorcall(f, a, n, NULL);
+        if (verdict != NULL) {
+            result = PyObject_IsTrue(verdict);
+            Py_DECREF(verdict);
+        }
+    }
+    for (int j = 0; j < 6; j++) Py_XDECREF(a[j]);
+    return result;
+}
+
+static int fsum_of(PyObject *fsum, PyObject *list, double *out) {
+    PyObject *total = PyObject_CallOneArg(fsum, list);
+    if (total == NULL) return -1;
+    int failed = get_double(total, out);
+    Py_DECREF(total);
+    return failed;
+}
+
+static int check_update(Check *c, int i, PyObject *angle_obj, double angle, double wd,
+                        PyObject *speed_obj, double speed) {
+    if (PyList_SetItem(c->resynced, i, Py_NewRef(Py_False))) return -1;
+    PyObject *last_obj = Py_NewRef(PyList_GET_ITEM(c->last, i));
+    if (PyList_SetItem(c->last, i, Py_NewRef(angle_obj))) {
+        Py_DECREF(last_obj);
+        return -1;
+    }
+    if (!c->enabled || last_obj == Py_None) {
+        Py_DECREF(last_obj);
+        return 1;
+    }
+    double last;
+    int failed = get_double(last_obj, &last);
+    Py_DECREF(last_obj);
+    if (failed) return -1;
+    const double step = angle - last;
+    int bad = PyObject_IsTrue(PyList_GET_ITEM(c->bad, i));
+    if (bad < 0) return -1;
+    if (bad) return call_verdict(c->recover, i, step, wd, 3, 0, 0.0, 0.0);
+    long frozen = PyLong_AsLong(PyList_GET_ITEM(c->frozen, i));
+    if (frozen == -1 && PyErr_Occurred()) return -1;
+    if (fabs(step) <= c->frozen_tol && fabs(wd) >= c->min_ref)
+        frozen += 1;
+    else
+        frozen = 0;
+    if (PyList_SetItem(c->frozen, i, PyLong_FromLong(frozen))) return -1;
+    double last_speed;
+    if (get_double(PyList_GET_ITEM(c->last_speed, i), &last_speed)) return -1;
+    if (PyList_SetItem(c->last_speed, i, Py_NewRef(speed_obj))) return -1;
+    long filled = PyLong_AsLong(PyList_GET_ITEM(c->filled, i));
+    if (filled == -1 && PyErr_Occurred()) return -1;
+    PyObject *moves = PyList_GET_ITEM(c->moves, i), *integral = PyList_GET_ITEM(c->integral, i);
+    Py_ssize_t slot = filled % c->w;
+    if (slot < 0 || slot >= PyList_GET_SIZE(moves) || slot >= PyList_GET_SIZE(integral)) {
+        PyErr_SetString(PyExc_IndexError, "list assignment index out of range");
+        return -1;
+    }
+    if (set_float(moves, slot, step) || set_float(integral, slot, 0.5 * (speed + last_speed) * c->period))
+        return -1;
+    filled += 1;
+    if (PyList_SetItem(c->filled, i, PyLong_FromLong(filled))) return -1;
+    const int jump = fabs(step) > c->jump_bound;
+    double moved, says;
+    if (!(jump || frozen >= c->frozen_periods) && c->lazy) {
+        if (filled < c->w) return 1;
+        if (fsum_of(c->fsum, integral, &says)) return -1;
+        if (!(fabs(says) >= c->stall_min)) return 1;
+        if (fsum_of(c->fsum, moves, &moved)) return -1;
+        if (!(moved * copysign(1.0, says) < c->stall_fraction * fabs(says))) return 1;
+        return call_verdict(c->judge, i, step, wd, 6, jump, moved, says);
+    }
+    if (filled < c->w) return call_verdict(c->judge, i, step, wd, 6, jump, 0.0, 0.0);
+    if (fsum_of(c->fsum, moves, &moved) || fsum_of(c->fsum, integral, &says)) return -1;
+    return call_verdict(c->judge, i, step, wd, 6, jump, moved, says);
+}
+
 static PyObject *py_step(PyObject *module, PyObject *const *args, Py_ssize_t nargs) {
     (void)module;
     if (nargs != 20) {
@@ -154,6 +293,10 @@ static PyObject *py_step(PyObject *module, PyObject *const *args, Py_ssize_t nar
     }
     for (int n = 0; n < 13; n++)
         if (get_double(PyTuple_GET_ITEM(consts, n), &c[n])) return NULL;
+    /* update: EncoderCheck.update, or its context tuple (the compiled check above) */
+    Check chk;
+    const int native_check = PyTuple_Check(update);
+    if (native_check && check_context(update, &chk)) return NULL;
     const double ts = c[0], half_ts = c[1], r = c[2], k = c[3], c_th = c[4], k_r = c[5],
                  w0 = c[6], lim = c[7], max_e = c[8];
     const double *sigma_half_b = &c[9];
@@ -208,19 +351,25 @@ static PyObject *py_step(PyObject *module, PyObject *const *args, Py_ssize_t nar
         ref_w[i] = wd;
         const double w = speed[i];
         /* update(i, angle_rad[i], wd, speed_radps[i]), the reading's own objects */
-        PyObject *call_args[4];
-        call_args[0] = PyLong_FromLong(i);
-        call_args[1] = PySequence_Fast_ITEMS(angle_seq)[i];
-        call_args[2] = PyFloat_FromDouble(wd);
-        call_args[3] = PySequence_Fast_ITEMS(speed_seq)[i];
-        PyObject *verdict = NULL;
-        if (call_args[0] != NULL && call_args[2] != NULL)
-            verdict = PyObject_Vectorcall(update, call_args, 4, NULL);
-        Py_XDECREF(call_args[0]);
-        Py_XDECREF(call_args[2]);
-        if (verdict == NULL) goto fail;
-        int good = PyObject_IsTrue(verdict);
-        Py_DECREF(verdict);
+        int good;
+        if (native_check) {
+            good = check_update(&chk, i, PySequence_Fast_ITEMS(angle_seq)[i], th, wd,
+                                PySequence_Fast_ITEMS(speed_seq)[i], w);
+        } else {
+            PyObject *call_args[4];
+            call_args[0] = PyLong_FromLong(i);
+            call_args[1] = PySequence_Fast_ITEMS(angle_seq)[i];
+            call_args[2] = PyFloat_FromDouble(wd);
+            call_args[3] = PySequence_Fast_ITEMS(speed_seq)[i];
+            PyObject *verdict = NULL;
+            if (call_args[0] != NULL && call_args[2] != NULL)
+                verdict = PyObject_Vectorcall(update, call_args, 4, NULL);
+            Py_XDECREF(call_args[0]);
+            Py_XDECREF(call_args[2]);
+            if (verdict == NULL) goto fail;
+            good = PyObject_IsTrue(verdict);
+            Py_DECREF(verdict);
+        }
         if (good < 0) goto fail;
         PyObject *ad = PyList_GET_ITEM(adaptation, i);
         PyObject *est = PyObject_GetAttr(ad, s_estimate);

@@ -254,7 +254,7 @@ class BeltArc:
                 (self.saturated, self.motor_torque_nm, self.sliding_radps),
                 self.adaptation,
                 self._adapt_steps,
-                check.update,
+                check.native_context if type(check) is EncoderCheck else check.update,
                 check.resynced,
                 self._native_consts,
             )

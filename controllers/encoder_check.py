@@ -112,6 +112,18 @@ class EncoderCheck:
         self._stall_min_motion = settings.stall_min_motion_rad
         self._stall_fraction = settings.stall_fraction
         self._lazy_sums = math.isfinite(self.jump_bound_rad)
+        self._native_settings = (
+            self._enabled,
+            self._frozen_tol,
+            self._min_reference,
+            self._frozen_periods,
+            self._stall_periods,
+            self._stall_min_motion,
+            self._stall_fraction,
+            self._lazy_sums,
+            self.jump_bound_rad,
+            self._period_s,
+        )
         self.reset()
 
     def reset(self) -> None:
@@ -129,6 +141,24 @@ class EncoderCheck:
         self.resynced = [False] * 4
         self.pending: list[str] = []
         self.detections = 0
+        # what controllers/_belt_native.c's compiled ``update`` reads and writes (these lists,
+        # bound again at each reset) and calls back (the rare paths, fsum)
+        self.native_context = (
+            (
+                self._last,
+                self._frozen,
+                self._last_speed,
+                self._filled,
+                self._moves,
+                self._integral,
+                self.bad,
+                self.resynced,
+            ),
+            self._native_settings,
+            self._recover,
+            self._judge,
+            math.fsum,
+        )
 
     def update(
         self,

@@ -334,8 +334,56 @@ def test_the_belt_step_is_the_python_loop(calls, accel_reference, check, max_err
         for a, b in zip(pair[0].adaptation, pair[1].adaptation, strict=True):
             assert np.array(a.estimate).tobytes() == np.array(b.estimate).tobytes()
             assert a.projected == b.projected
-        checks = [b.encoder_check for b in pair]
-        assert checks[0].bad == checks[1].bad and checks[0].pending == checks[1].pending
+        _assert_same_check(*(b.encoder_check for b in pair))
+
+
+CHECK_STATE = (
+    "_last",
+    "_frozen",
+    "_good",
+    "_moves",
+    "_integral",
+    "_last_speed",
+    "_filled",
+    "bad",
+    "resynced",
+    "pending",
+    "detections",
+)
+
+
+def _assert_same_check(native, python) -> None:
+    for name in CHECK_STATE:
+        got, want = getattr(native, name), getattr(python, name)
+        assert repr(got) == repr(want), name  # floats by repr: NaN equal, -0.0 distinct
+
+
+@needs_kernels
+@pytest.mark.parametrize("seed", range(4))
+def test_the_compiled_encoder_check_is_the_python_check(seed):
+    # Readings that are live, frozen, held with noise on top (stalled), jumping and
+    # recovering, so every path of EncoderCheck.update runs through the belt's loop.
+    rng = np.random.default_rng(seed)
+    gains = BeltArcGains(encoder_check=EncoderCheckSettings(stall_periods=4))
+    pair = [BeltArc(gains, ROBOT, 0.01), BeltArc(gains, ROBOT, 0.01)]
+    angle = np.zeros(4)
+    for k in range(400):
+        phase = (k // 25) % 4  # 0 live, 1 stalled (noise), 2 live with jumps, 3 frozen
+        speed = 6.0 + rng.normal(0.0, 0.5, 4)
+        if phase in (0, 2):
+            angle = angle + speed * 0.01
+        if phase == 1:
+            angle = angle + rng.normal(0.0, 0.002, 4)
+        if phase == 2 and k % 25 == 10:
+            angle = angle + rng.choice([0.0, 1.5], 4)
+        call = ([20.0] * 4, [0.01] * 4, 0.5, 0.2, angle.tolist(), speed.tolist(), (0.1, 0.0))
+        native = pair[0].step(*call)
+        with python_code():
+            python = pair[1].step(*call)
+        assert np.array(native).tobytes() == np.array(python).tobytes()
+        _assert_same_check(*(b.encoder_check for b in pair))
+    reasons = {m.split()[3] for m in pair[0].encoder_check.pending if "fault" in m}
+    assert reasons == {"frozen", "stalled:", "jump"}
 
 
 @needs_kernels
