@@ -149,8 +149,9 @@ class BeltArc:
         self.encoder_check = EncoderCheck(
             gains.encoder_check, robot.drive_ratio, self.control_period_s
         )
-        # per-period constants of ``step``: sigma_i b/2, T_s / 2, the command flag and
-        # (j, T_s Gamma_j) of the adapted parameters (ProjectedAdaptation.update's product)
+        # per-period constants of ``step``: sigma_i b/2, T_s / 2, the command flag and, for
+        # the compiled loop, (j, T_s Gamma_j) of the adapted parameters (the product
+        # ProjectedAdaptation.update forms)
         self._sigma_half_b = tuple(SIGMA[i] * self._half_b for i in range(4))
         self._half_ts = 0.5 * self.control_period_s
         self._command_accel = gains.accel_reference == "command"
@@ -274,7 +275,7 @@ class BeltArc:
         check = self.encoder_check
         update, resynced = check.update, check.resynced
         saturated, torque, sliding = self.saturated, self.motor_torque_nm, self.sliding_radps
-        adaptation, steps, half_ts = self.adaptation, self._adapt_steps, self._half_ts
+        adaptation, half_ts = self.adaptation, self._half_ts
         started = self._started
         # Each expression below is the textbook one with its constants hoisted (sigma_i b/2,
         # T_s / 2, T_s Gamma_j): the same operations in the same order, so the same numbers.
@@ -342,18 +343,6 @@ class BeltArc:
             torque[i] = lim if lim < clipped else clipped
             sliding[i] = s_th
             if hold is None or not hold[i]:
-                # ProjectedAdaptation.update with eta = -psi s_th, inlined: the parameters with
-                # Gamma_j = 0 never move (their ``projected`` stays False)
-                eta = (-psi0 * s_th, -psi1 * s_th, -speed * s_th, -s_th)
-                lo, hi, proj = ad.lower, ad.upper, ad.projected
-                for j, ts_gain in steps:
-                    new = est[j] + ts_gain * eta[j]
-                    if new < lo[j]:
-                        new, proj[j] = lo[j], True
-                    elif new > hi[j]:
-                        new, proj[j] = hi[j], True
-                    else:
-                        proj[j] = False
-                    est[j] = new
+                ad.update((-psi0 * s_th, -psi1 * s_th, -speed * s_th, -s_th), ts)
         self._started = True
         return self.motor_torque_nm
