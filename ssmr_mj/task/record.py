@@ -96,8 +96,49 @@ SLICES = _slices()
 """(field, its column index or slice in a row), in row order."""
 
 
+_WRITTEN_OUT = (
+    "t_s",
+    "pose",
+    "body_velocity",
+    "wheel_speed_radps",
+    "motor_speed_radps",
+    "wheel_normal_load_n",
+    "motor_torque_cmd_nm",
+    "reference_pos_m",
+    "reference_vel_mps",
+    "reference_acc_mps2",
+)
+"""The record ``fill_row``'s fast path writes out; any other record takes the getters."""
+
+_FAST = RECORD_NAMES == _WRITTEN_OUT
+
+
 def fill_row(row: np.ndarray, obs: Observation, command: np.ndarray, ref: Reference) -> None:
-    """Writes one period's record into ``row`` (RECORD_WIDTH float64), in place."""
+    """Writes one period's record into ``row`` (RECORD_WIDTH float64), in place.
+
+    The fields' getters, written out: one ``tolist`` an array and one assignment of the
+    row (a float64 array's ``tolist`` gives its exact values, so the row is the same, bit
+    for bit, as ten slice assignments, at about half the cost). A field that is not an
+    array (a list command) takes the getters.
+    """
+    if _FAST:
+        try:
+            pos, vel, acc = ref
+            row[:] = [
+                obs.t_s,
+                *obs.pose.tolist(),
+                *obs.body_velocity.tolist(),
+                *obs.wheel_speed_radps.tolist(),
+                *obs.motor_speed_radps.tolist(),
+                *obs.wheel_normal_load_n.tolist(),
+                *command.tolist(),
+                *pos.tolist(),
+                *vel.tolist(),
+                *acc.tolist(),
+            ]
+            return
+        except (AttributeError, ValueError, TypeError):
+            pass  # not all arrays, or not their widths: the getters say what is wrong
     for f, where in SLICES:
         row[where] = f.get(obs, command, ref)
 

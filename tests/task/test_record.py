@@ -7,7 +7,14 @@ import numpy as np
 
 from ssmr_mj.log.run import REPLAY_FIELDS, REPLAY_WIDTH
 from ssmr_mj.plants.observation import Observation
-from ssmr_mj.task.record import PERIOD_RECORD, RECORD_WIDTH, fill_row, markdown_table, split
+from ssmr_mj.task.record import (
+    PERIOD_RECORD,
+    RECORD_WIDTH,
+    SLICES,
+    fill_row,
+    markdown_table,
+    split,
+)
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "logging.md"
 
@@ -51,3 +58,29 @@ def test_fill_and_split_round_trip_every_field():
     ):
         assert np.array_equal(series[name][1], value)
     assert not rows[0].any() and not rows[2].any()  # only the row asked for
+
+
+def _getter_row(obs, command, ref):
+    row = np.zeros(RECORD_WIDTH)
+    for f, where in SLICES:
+        row[where] = f.get(obs, command, ref)
+    return row
+
+
+def test_the_written_out_row_is_the_getters_row_bit_for_bit():
+    rng = np.random.default_rng(3)
+    obs = Observation.__new__(Observation)
+    for name, width in (("pose", 3), ("body_velocity", 3), ("wheel_speed_radps", 4)):
+        object.__setattr__(obs, name, rng.normal(size=width) * 1e3)
+    for name in ("motor_speed_radps", "wheel_normal_load_n"):
+        object.__setattr__(obs, name, rng.normal(size=4) / 7)
+    object.__setattr__(obs, "t_s", 0.1 * 3)
+    command = np.array([np.nan, -np.inf, 5e-324, -0.0])
+    ref = (rng.normal(size=2), rng.normal(size=2), rng.normal(size=2))
+    row = np.zeros(RECORD_WIDTH)
+    fill_row(row, obs, command, ref)
+    assert row.tobytes() == _getter_row(obs, command, ref).tobytes()
+    # not arrays (a list command, a float32 reference): the getters, the same values
+    ref32 = tuple(r.astype(np.float32) for r in ref)
+    fill_row(row, obs, [1.0, 2.0, 3.0, 4.0], ref32)
+    assert row.tobytes() == _getter_row(obs, [1.0, 2.0, 3.0, 4.0], ref32).tobytes()
