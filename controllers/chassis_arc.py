@@ -234,7 +234,7 @@ class ChassisArc:
 
         Args:
             pose: (3,) x m, y m, phi rad.
-            body_velocity: (3,) v_x m/s, v_y m/s, omega rad/s.
+            body_velocity: (3,) v_x m/s, v_y m/s, omega rad/s (a list is taken as floats).
             ref_pos: (2,) o_d, m.
             ref_vel: (2,) odot_d, m/s.
             ref_acc: (2,) oddot_d, m/s^2.
@@ -253,11 +253,12 @@ class ChassisArc:
             (u_x N, u_phi N m): total longitudinal force and total yaw moment to apply.
         """
         L, lam = self.lookahead_m, self.gains.lambda_1ps
-        x, y, phi = _floats(pose)
-        vx, vy, w = _floats(body_velocity)
-        ref_x, ref_y = _floats(ref_pos)
-        ref_vx, ref_vy = _floats(ref_vel)
-        ref_ax, ref_ay = _floats(ref_acc)
+        nd = np.ndarray  # (one tolist an array, inline: a call less each)
+        x, y, phi = pose.tolist() if type(pose) is nd else _floats(pose)
+        vx, vy, w = body_velocity if type(body_velocity) is list else _floats(body_velocity)
+        ref_x, ref_y = ref_pos.tolist() if type(ref_pos) is nd else _floats(ref_pos)
+        ref_vx, ref_vy = ref_vel.tolist() if type(ref_vel) is nd else _floats(ref_vel)
+        ref_ax, ref_ay = ref_acc.tolist() if type(ref_acc) is nd else _floats(ref_acc)
         c, s = math.cos(phi), math.sin(phi)
         # measured o_z and odot_z (v_y included: it is what the sensors see)
         ozx, ozy = x + L * c, y + L * s

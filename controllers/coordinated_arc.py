@@ -202,20 +202,30 @@ class CoordinatedArc(Controller):
         # the trust w used in the last detect_periods steps, and the w held through a fault
         self._recent_trust: deque[float] = deque(maxlen=g.wheel_check.detect_periods)
         self._fault_trust: float | None = None
+        self._degraded = False
+        # the settings step reads, resolved once (frozen dataclasses: they cannot change)
+        lff = fd.lateral_feedforward
+        self._lff_trusted = lff == "trusted"
+        self._lff_weight = 1.0 if lff is True else 0.0
+        self._trust_enabled = fd.model_trust.enabled
+        self._rear_split = fd.trusted_rear_weight != 1.0
+        self._slip_filters = (g.belt.slip_filter_s, g.belt.accel_filter_s)
 
     def step(self, t: float, obs: Observation) -> np.ndarray:
         """Returns (4,) motor torques, N m (fl, fr, rl, rr) for the observation at t s."""
         if self._ctx is None:
             raise RuntimeError("CoordinatedArc.step before reset")
-        alloc, fd = self.allocation, self.gains.fidelity
-        detections = self.wheel_check.detections
-        lost = self.wheel_check.update(obs.motor_torque_nm.tolist())
-        degraded = any(lost)
-        alloc.available = [not x for x in lost]
+        alloc, fd, check = self.allocation, self.gains.fidelity, self.wheel_check
+        detections = check.detections
+        lost = check.update(obs.motor_torque_nm.tolist())
+        degraded = True in lost
+        if degraded or self._degraded:  # (all four available is what reset left)
+            alloc.available = [not x for x in lost]
+        self._degraded = degraded
         trust = self.model_trust.weight
         if not degraded:
             self._fault_trust = None
-        elif self.wheel_check.detections > detections and self._fault_trust is None:
+        elif check.detections > detections and self._fault_trust is None:
             # the w of the period before the detector's first low reading: the fault's own
             # residual has not reached it
             before = self._recent_trust[0] if self._recent_trust else 0.0
@@ -230,18 +240,19 @@ class CoordinatedArc(Controller):
             self._ctx.trajectory, t, self._saturated, degraded, floor
         )
         # the previous allocation's saturation: this step's cannot be known before u is made
-        self.adaptation_frozen = fd.freeze_on_saturation and self._saturated
-        v_x, v_y, omega = obs.body_velocity.tolist()
-        lff = fd.lateral_feedforward
-        weight = trust if lff == "trusted" else (1.0 if lff is True else 0.0)
+        self.adaptation_frozen = frozen = fd.freeze_on_saturation and self._saturated
+        body_velocity = obs.body_velocity
+        v_x, v_y, omega = velocity = body_velocity.tolist()
+        weight = trust if self._lff_trusted else self._lff_weight
         lateral = sum(alloc.lateral_force_n) if weight > 0 else None
-        u_x, u_phi = self.chassis.step(
+        chassis = self.chassis
+        u_x, u_phi = chassis.step(
             obs.pose,
-            obs.body_velocity,
+            velocity,
             pos,
             vel,
             acc,
-            adapt=not self.adaptation_frozen,
+            adapt=not frozen,
             coupling_feedforward=fd.coupling_feedforward,
             lateral_force_n=lateral,
             lateral_weight=weight,
@@ -250,22 +261,22 @@ class CoordinatedArc(Controller):
         # trusted: the lateral slips at the reference yaw rate (w = 0: exactly the measured)
         omega_slip = omega
         if fd.trusted_lateral_slip:
-            omega_slip = omega + trust * (self.chassis.reference_yaw_rate_radps - omega)
+            omega_slip = omega + trust * (chassis.reference_yaw_rate_radps - omega)
         alloc.precise = trust > 0
         weights = None  # below split_trust or a wheel lost: the settings' weights, bit for bit
-        if trust > fd.split_trust and fd.trusted_rear_weight != 1.0 and not degraded:
+        if trust > fd.split_trust and self._rear_split and not degraded:
             share = min((trust - fd.split_trust) / (1.0 - fd.split_trust), 1.0)
             scale = 1.0 + share * (fd.trusted_rear_weight - 1.0)
             w0 = self.gains.allocation.weights
             weights = (w0[0], w0[1], w0[2] * scale, w0[3] * scale)
         force = alloc.allocate(u_x, u_phi, v_x, v_y, omega_slip, loads, weights)
-        if fd.model_trust.enabled:
+        if self._trust_enabled:
             predicted = self.model_trust.predicted_lateral_accel(
                 alloc.slip_mps, v_y, v_x, omega, alloc.mu, loads
             )
             self.model_trust.update(v_y, predicted)
         self._saturated = alloc.force_clipped or alloc.yaw_saturated
-        th = self.chassis.adaptation.estimate
+        th = chassis.adaptation.estimate
         # the body acceleration the chassis command asks for (true dynamics, docs/model.md §3)
         body_accel = (u_x / th[0] + omega * v_y, u_phi / th[1])
         if self._motor_encoder:
@@ -276,8 +287,8 @@ class CoordinatedArc(Controller):
             angle, speed = obs.wheel_angle_rad.tolist(), obs.wheel_speed_radps.tolist()
         slip_filter = accel_filter = None
         if trust > 0 and fd.trusted_slip_filter:
-            slip_filter = (1.0 - trust) * self.gains.belt.slip_filter_s
-            accel_filter = (1.0 - trust) * self.gains.belt.accel_filter_s
+            slip_filter = (1.0 - trust) * self._slip_filters[0]
+            accel_filter = (1.0 - trust) * self._slip_filters[1]
         tau = self.belt.step(
             force,
             alloc.slip_mps,
@@ -290,7 +301,7 @@ class CoordinatedArc(Controller):
             slip_filter,
             accel_filter,
         )
-        self.wheel_check.commanded(tau)
+        check.commanded(tau)
         return np.array(tau)
 
     def notices(self) -> list[str]:

@@ -104,8 +104,8 @@ class ReferenceGovernor:
             min_scale: the lowest rho for this step; None: the settings' ``min_scale``.
         """
         st = self.settings
-        floor = st.min_scale if min_scale is None else min_scale
         if self._last_t is not None:
+            floor = st.min_scale if min_scale is None else min_scale
             dt = t - self._last_t
             slow = saturated and (st.mode == "always" or (st.mode == "on_fault" and degraded))
             rate = -st.slow_rate_1ps if slow else st.recover_rate_1ps

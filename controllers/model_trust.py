@@ -84,6 +84,11 @@ class TyreModelTrust:
         self._chi_half_l = tuple(CHI[i] * half_wheelbase_m for i in range(4))  # x_i
         self._ts = control_period_s
         self._gain = control_period_s / (settings.window_s + control_period_s)
+        # update's settings, read once (the settings are frozen)
+        self._enabled = settings.enabled
+        self._floor = settings.floor_mps2
+        self._r_off = settings.distrust_ratio
+        self._r_span = settings.distrust_ratio - settings.trust_ratio
         self.reset()
 
     def reset(self) -> None:
@@ -135,8 +140,7 @@ class TyreModelTrust:
             v_y: this period's measured lateral speed, m/s.
             predicted_mps2: the model's lateral acceleration for the coming period, m/s^2.
         """
-        st = self.settings
-        if not st.enabled:
+        if not self._enabled:
             return 0.0
         if self._prev_v_y is not None:
             measured = (v_y - self._prev_v_y) / self._ts
@@ -146,7 +150,7 @@ class TyreModelTrust:
                 self._meas_ms += g * (measured * measured - self._meas_ms)
                 self._resid_ms += g * (residual * residual - self._resid_ms)
         self._prev_v_y, self._predicted = v_y, predicted_mps2
-        self.ratio = math.sqrt(self._resid_ms) / max(math.sqrt(self._meas_ms), st.floor_mps2)
-        w = (st.distrust_ratio - self.ratio) / (st.distrust_ratio - st.trust_ratio)
-        self.weight = min(max(w, 0.0), 1.0)
-        return self.weight
+        self.ratio = ratio = math.sqrt(self._resid_ms) / max(math.sqrt(self._meas_ms), self._floor)
+        w = (self._r_off - ratio) / self._r_span
+        self.weight = w = min(max(w, 0.0), 1.0)
+        return w

@@ -186,7 +186,8 @@ class ReferencePlant:
         lim = self._tau_max
         if type(motor_torque_nm) is np.ndarray:
             motor_torque_nm = motor_torque_nm.tolist()  # the same floats, without a loop
-        tau = [min(max(float(x), -lim), lim) for x in motor_torque_nm]
+        neg = -lim
+        tau = [min(max(float(x), neg), lim) for x in motor_torque_nm]
         if len(tau) != 4:
             raise ConfigError(f"motor_torque_nm: need 4 values, got {len(tau)}")
         self._tau = tau
