@@ -206,7 +206,63 @@ static int call_verdict(PyObject *f, int i, double step, double wd, int n, int j
     return result;
 }
 
+/* math.fsum of a list of finite floats, compiled: CPython's own algorithm
+ * (Modules/mathmodule.c: Shewchuk's partials, then their sum from the top with its half-even
+ * fix across partials), the same operations in the same order, so the same correctly rounded
+ * value. Returns 1 with *out set; 0 where it cannot say: more than FSUM_MAX items, an item
+ * that is not a float or not finite, or a partial that overflows (math.fsum's special values
+ * and OverflowError: the caller then asks math.fsum itself). */
+#define FSUM_MAX 1024
+static int fsum_fast(PyObject *list, double *out) {
+    const Py_ssize_t len = PyList_GET_SIZE(list);
+    if (len > FSUM_MAX) return 0;
+    double p[FSUM_MAX]; /* at most one partial per item */
+    Py_ssize_t n = 0;
+    for (Py_ssize_t k = 0; k < len; k++) {
+        PyObject *item = PyList_GET_ITEM(list, k);
+        if (!PyFloat_CheckExact(item)) return 0;
+        double x = PyFloat_AS_DOUBLE(item);
+        if (!isfinite(x)) return 0;
+        Py_ssize_t i = 0;
+        for (Py_ssize_t j = 0; j < n; j++) { /* for y in partials */
+            double y = p[j];
+            if (fabs(x) < fabs(y)) {
+                const double t = x;
+                x = y;
+                y = t;
+            }
+            const double hi = x + y, yr = hi - x, lo = y - yr;
+            if (lo != 0.0) p[i++] = lo;
+            x = hi;
+        }
+        n = i; /* partials[i:] = [x] */
+        if (x != 0.0) {
+            if (!isfinite(x)) return 0; /* intermediate overflow */
+            p[n++] = x;
+        }
+    }
+    double hi = 0.0, lo = 0.0;
+    if (n > 0) {
+        hi = p[--n];
+        while (n > 0) { /* from the top, until the sum is inexact */
+            const double x = hi, y = p[--n];
+            hi = x + y;
+            const double yr = hi - x;
+            lo = y - yr;
+            if (lo != 0.0) break;
+        }
+        /* half-even rounding across partials (sum([1e-16, 1, 1e16]) rounds up) */
+        if (n > 0 && ((lo < 0.0 && p[n - 1] < 0.0) || (lo > 0.0 && p[n - 1] > 0.0))) {
+            const double y = lo * 2.0, x = hi + y, yr = x - hi;
+            if (y == yr) hi = x;
+        }
+    }
+    *out = hi;
+    return 1;
+}
+
 static int fsum_of(PyObject *fsum, PyObject *list, double *out) {
+    if (PyList_Check(list) && fsum_fast(list, out)) return 0;
     PyObject *total = PyObject_CallOneArg(fsum, list);
     if (total == NULL) return -1;
     int failed = get_double(total, out);
@@ -477,7 +533,21 @@ static PyObject *py_step(PyObject *module, PyObject *const *args, Py_ssize_t nar
     Py_RETURN_NONE;
 }
 
+/* fsum(list) -> float or None: fsum_fast's value, None where it leaves it to math.fsum. */
+static PyObject *py_fsum(PyObject *module, PyObject *list) {
+    (void)module;
+    if (!PyList_Check(list)) {
+        PyErr_SetString(PyExc_TypeError, "fsum: need a list");
+        return NULL;
+    }
+    double total;
+    if (!fsum_fast(list, &total)) Py_RETURN_NONE;
+    return PyFloat_FromDouble(total);
+}
+
 static PyMethodDef methods[] = {
+    {"fsum", (PyCFunction)py_fsum, METH_O,
+     "math.fsum of a list of finite floats, compiled; None where math.fsum must say."},
     {"step", (PyCFunction)(void (*)(void))py_step, METH_FASTCALL,
      "BeltArc.step's loop over the wheels, compiled (see the source)."},
     {NULL, NULL, 0, NULL},

@@ -396,3 +396,39 @@ def test_the_belt_step_fails_like_the_python_loop_on_a_zero_speed_scale():
                 belt.step([1.0] * 4, [0.01] * 4, 0.5, 0.1, [0.0] * 4, [1.0] * 4, (0.1, 0.2))
         errors.append((str(error.value), belt.reference_speed_radps, belt.reference_angle_rad))
     assert errors[0] == errors[1]
+
+
+@needs_kernels
+@settings(max_examples=300, deadline=None)
+@given(
+    st.lists(
+        st.one_of(
+            st.floats(allow_nan=False, allow_infinity=False),
+            st.floats(-1e-3, 1e-3),
+            st.floats(min_value=1e300, max_value=1.7e308),
+            st.sampled_from([1e-16, 1.0, 1e16, -0.0, 5e-324, 2.0**-1074, 0.1, -0.1]),
+        ),
+        max_size=120,
+    )
+)
+def test_the_compiled_fsum_is_math_fsum(values):
+    # the encoder check's window sums: math.fsum's value, or None (math.fsum decides: its
+    # OverflowError where a partial overflows)
+    compiled = belt_arc.native.fsum(values)
+    try:
+        expected = math.fsum(values)
+    except OverflowError:
+        assert compiled is None
+        return
+    assert compiled is not None
+    assert np.float64(compiled).tobytes() == np.float64(expected).tobytes()
+
+
+@needs_kernels
+def test_the_compiled_fsum_leaves_special_values_to_math_fsum():
+    native = belt_arc.native
+    assert native.fsum([1e-16, 1.0, 1e16]) == math.fsum([1e-16, 1.0, 1e16]) == 1e16 + 2
+    assert native.fsum([0.1] * 10) == 1.0
+    assert native.fsum([]) == 0.0
+    for values in ([1.0, math.nan], [math.inf, 1.0], [1e308, 1e308], [1, 2.0], [0.0] * 1025):
+        assert native.fsum(values) is None, values
