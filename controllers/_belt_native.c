@@ -29,7 +29,7 @@
 
 static const double TWO_OVER_PI = 2.0 / 3.141592653589793;
 
-static PyObject *s_estimate, *s_lower, *s_upper, *s_projected;
+static PyObject *s_estimate, *s_gain, *s_lower, *s_upper, *s_projected;
 
 static int get_double(PyObject *obj, double *out) {
     *out = PyFloat_AsDouble(obj);
@@ -533,6 +533,141 @@ static PyObject *py_step(PyObject *module, PyObject *const *args, Py_ssize_t nar
     Py_RETURN_NONE;
 }
 
+static int all_finite(const double *x, int n) {
+    for (int i = 0; i < n; i++)
+        if (!isfinite(x[i])) return 0;
+    return 1;
+}
+
+/* The items of a list of exactly n numbers as doubles; 0 where it is not one (no exception). */
+static int read_exact(PyObject *obj, double *out, Py_ssize_t n) {
+    if (!PyList_Check(obj) || PyList_GET_SIZE(obj) != n) return 0;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        PyObject *item = PyList_GET_ITEM(obj, i);
+        if (!PyFloat_CheckExact(item)) return 0;
+        out[i] = PyFloat_AS_DOUBLE(item);
+    }
+    return 1;
+}
+
+/* ChassisArc.step (controllers/chassis_arc.py), compiled: the same operations in the same
+ * order, then the adaptation step of its ProjectedAdaptation (ProjectedAdaptation.update with
+ * eta = -Y^T s). Returns ((e_x, e_y), (s_x, s_y), (u_x, u_phi), reference yaw rate), the
+ * estimate and projected lists updated in place; or None, having changed nothing, where the
+ * Python code must run: the error bound acts (math.hypot is Python's own), a divisor is zero
+ * (Python raises, with its state as it leaves it), an input, an output or a new estimate is
+ * not finite (a NaN's sign bit is Python's evaluation order's), or an input is not the lists
+ * of floats the step expects.
+ *
+ * chassis_step(pose, velocity, ref_pos, ref_vel, ref_acc, consts, adaptation, adapt,
+ *              coupling, lateral, lateral_weight)
+ *     pose, velocity: lists of 3 floats; ref_*: lists of 2; consts: (L, Lambda, k_h, k_n,
+ *     max_error or None, w_s, T_s); adaptation: the ProjectedAdaptation (6 parameters);
+ *     lateral: None or sum Fhat_yi. */
+static PyObject *py_chassis_step(PyObject *module, PyObject *const *args, Py_ssize_t nargs) {
+    (void)module;
+    if (nargs != 11) {
+        PyErr_Format(PyExc_TypeError, "chassis_step: need 11 arguments, got %zd", nargs);
+        return NULL;
+    }
+    double q[3], v[3], rp[2], rv[2], ra[2], k[7], lateral = 0.0, lw;
+    PyObject *consts = args[5];
+    if (!read_exact(args[0], q, 3) || !read_exact(args[1], v, 3) || !read_exact(args[2], rp, 2)
+        || !read_exact(args[3], rv, 2) || !read_exact(args[4], ra, 2) || !PyTuple_Check(consts)
+        || PyTuple_GET_SIZE(consts) != 7)
+        Py_RETURN_NONE;
+    const int has_bound = PyTuple_GET_ITEM(consts, 4) != Py_None;
+    for (int n = 0; n < 7; n++) {
+        PyObject *item = PyTuple_GET_ITEM(consts, n);
+        if (n == 4 && !has_bound) continue;
+        if (!PyFloat_CheckExact(item)) Py_RETURN_NONE;
+        k[n] = PyFloat_AS_DOUBLE(item);
+    }
+    const int has_lateral = args[9] != Py_None;
+    if ((has_lateral && !PyFloat_CheckExact(args[9])) || !PyFloat_CheckExact(args[10]))
+        Py_RETURN_NONE;
+    if (has_lateral) lateral = PyFloat_AS_DOUBLE(args[9]);
+    lw = PyFloat_AS_DOUBLE(args[10]);
+    const int adapt_on = PyObject_IsTrue(args[7]), coupling = PyObject_IsTrue(args[8]);
+    if (adapt_on < 0 || coupling < 0) return NULL;
+    PyObject *ad = args[6], *lists[5] = {NULL, NULL, NULL, NULL, NULL};
+    PyObject *names[5] = {s_estimate, s_gain, s_lower, s_upper, s_projected};
+    PyObject *result = NULL;
+    double th[6], g[6], lo[6], hi[6];
+    for (int n = 0; n < 5; n++) {
+        lists[n] = PyObject_GetAttr(ad, names[n]);
+        if (lists[n] == NULL) goto done;
+    }
+    if (!read_exact(lists[0], th, 6) || !read_exact(lists[1], g, 6)
+        || !read_exact(lists[2], lo, 6) || !read_exact(lists[3], hi, 6)
+        || !PyList_Check(lists[4]) || PyList_GET_SIZE(lists[4]) != 6)
+        goto python;
+    /* NaN: x86 passes on the first operand's NaN where both are one, and C may swap the
+     * operands of + and *; so any NaN on the way is Python's (its sign bit is Python's) */
+    if (!all_finite(q, 3) || !all_finite(v, 3) || !all_finite(rp, 2) || !all_finite(rv, 2)
+        || !all_finite(ra, 2) || !all_finite(th, 6) || !isfinite(lateral) || !isfinite(lw))
+        goto python;
+    const double L = k[0], lam = k[1], k_h = k[2], k_n = k[3], w_s = k[5], ts = k[6];
+    const double x = q[0], y = q[1], phi = q[2], vx = v[0], vy = v[1], w = v[2];
+    const double c = cos(phi), s = sin(phi);
+    const double ozx = x + L * c, ozy = y + L * s;
+    const double xd = vx * c - vy * s, yd = vx * s + vy * c;
+    const double ozdx = xd - L * w * s, ozdy = yd + L * w * c;
+    const double ex = ozx - rp[0], ey = ozy - rp[1];
+    if (has_bound && ex * ex + ey * ey > k[4] * k[4]) goto python; /* math.hypot's scale */
+    /* every divisor of the step (Python raises ZeroDivisionError at the first zero one) */
+    if (L * L == 0.0 || w_s == 0.0 || L == 0.0 || (has_lateral && th[0] == 0.0)) goto python;
+    const double edx = ozdx - rv[0], edy = ozdy - rv[1];
+    const double sx = edx + lam * ex, sy = edy + lam * ey;
+    const double rvx = rv[0] - lam * ex, rvy = rv[1] - lam * ey;
+    const double rax = ra[0] - lam * edx, ray = ra[1] - lam * edy;
+    const double hr1 = c * rvx + s * rvy, nr1 = -s * rvx + c * rvy;
+    const double hr2 = c * rax + s * ray, nr2 = -s * rax + c * ray;
+    const double hs = c * sx + s * sy, ns = -s * sx + c * sy;
+    const double y_m = hr2 + w * nr1;
+    const double y_j = (nr2 - w * hr1) / (L * L);
+    const double y_mr = tanh(w / w_s) / L;
+    double u_x = th[0] * y_m - th[2] - k_h * hs;
+    double u_phi = L * (th[1] * y_j - th[4] / L + th[5] * y_mr - k_n * ns);
+    if (coupling) u_x -= th[0] * w * vy;
+    if (has_lateral) u_phi -= lw * (th[1] / L) * (lateral / th[0] - w * vx);
+    const double yaw_ref = (nr1 - vy) / L;
+    double next[6];
+    int at_bound[6] = {0, 0, 0, 0, 0, 0};
+    if (adapt_on) {
+        const double eta[6] = {-y_m * hs, -y_j * ns, hs, 0.0, ns / L, -y_mr * ns};
+        for (int i = 0; i < 6; i++) {
+            next[i] = th[i];
+            if (g[i] == 0.0) continue;
+            double value = th[i] + ts * g[i] * eta[i];
+            if (value < lo[i]) {
+                value = lo[i];
+                at_bound[i] = 1;
+            } else if (value > hi[i]) {
+                value = hi[i];
+                at_bound[i] = 1;
+            }
+            next[i] = value;
+        }
+        if (!all_finite(next, 6)) goto python;
+    }
+    const double outputs[7] = {ex, ey, sx, sy, u_x, u_phi, yaw_ref};
+    if (!all_finite(outputs, 7)) goto python; /* a NaN or an overflow on the way */
+    if (adapt_on)
+        for (int i = 0; i < 6; i++) {
+            if (g[i] != 0.0 && set_float(lists[0], i, next[i])) goto done;
+            if (PyList_SetItem(lists[4], i, Py_NewRef(at_bound[i] ? Py_True : Py_False)))
+                goto done;
+        }
+    result = Py_BuildValue("((dd)(dd)(dd)d)", ex, ey, sx, sy, u_x, u_phi, yaw_ref);
+    goto done;
+python:
+    result = Py_NewRef(Py_None);
+done:
+    for (int n = 0; n < 5; n++) Py_XDECREF(lists[n]);
+    return result;
+}
+
 /* fsum(list) -> float or None: fsum_fast's value, None where it leaves it to math.fsum. */
 static PyObject *py_fsum(PyObject *module, PyObject *list) {
     (void)module;
@@ -548,6 +683,8 @@ static PyObject *py_fsum(PyObject *module, PyObject *list) {
 static PyMethodDef methods[] = {
     {"fsum", (PyCFunction)py_fsum, METH_O,
      "math.fsum of a list of finite floats, compiled; None where math.fsum must say."},
+    {"chassis_step", (PyCFunction)(void (*)(void))py_chassis_step, METH_FASTCALL,
+     "ChassisArc.step and its adaptation step, compiled; None where Python must run it."},
     {"step", (PyCFunction)(void (*)(void))py_step, METH_FASTCALL,
      "BeltArc.step's loop over the wheels, compiled (see the source)."},
     {NULL, NULL, 0, NULL},
@@ -562,9 +699,10 @@ static struct PyModuleDef module_def = {
 
 PyMODINIT_FUNC PyInit__belt_native(void) {
     s_estimate = PyUnicode_InternFromString("estimate");
+    s_gain = PyUnicode_InternFromString("gain");
     s_lower = PyUnicode_InternFromString("lower");
     s_upper = PyUnicode_InternFromString("upper");
     s_projected = PyUnicode_InternFromString("projected");
-    if (!s_estimate || !s_lower || !s_upper || !s_projected) return NULL;
+    if (!s_estimate || !s_gain || !s_lower || !s_upper || !s_projected) return NULL;
     return PyModule_Create(&module_def);
 }

@@ -36,6 +36,11 @@ from ssmr_mj.controllers.presets import preset_values, register_presets
 from ssmr_mj.errors import ConfigError
 from ssmr_mj.robot.params import RobotParams
 
+try:  # the step compiled (controllers/_belt_native.c), where it could be built
+    from ssmr_mj.controllers import _belt_native as native
+except ImportError:  # pragma: no cover - no compiler at install time: the Python step runs
+    native = None
+
 PAPER_GAIN = 4.6
 """The paper's K2 = 4.6 (Section 4.2): N s/m on h, N s/m / L^2 on n (docs/model.md §5.3)."""
 
@@ -207,6 +212,16 @@ class ChassisArc:
         self.sliding_mps = (0.0, 0.0)
         self.force_n = (0.0, 0.0)
         self.reference_yaw_rate_radps = 0.0
+        # the compiled step's constants (floats: what Python's mixed arithmetic makes of them)
+        self._native_consts = (
+            self.lookahead_m,
+            float(gains.lambda_1ps),
+            float(self.k_h),
+            float(self.k_n),
+            None if max_error_m is None else float(max_error_m),
+            float(gains.yaw_friction_speed_scale_radps),
+            self.control_period_s,
+        )
 
     def reset(self) -> None:
         """Restores the initial estimates."""
@@ -252,13 +267,60 @@ class ChassisArc:
         Returns:
             (u_x N, u_phi N m): total longitudinal force and total yaw moment to apply.
         """
-        L, lam = self.lookahead_m, self.gains.lambda_1ps
         nd = np.ndarray  # (one tolist an array, inline: a call less each)
-        x, y, phi = pose.tolist() if type(pose) is nd else _floats(pose)
-        vx, vy, w = body_velocity if type(body_velocity) is list else _floats(body_velocity)
-        ref_x, ref_y = ref_pos.tolist() if type(ref_pos) is nd else _floats(ref_pos)
-        ref_vx, ref_vy = ref_vel.tolist() if type(ref_vel) is nd else _floats(ref_vel)
-        ref_ax, ref_ay = ref_acc.tolist() if type(ref_acc) is nd else _floats(ref_acc)
+        q = pose.tolist() if type(pose) is nd else _floats(pose)
+        v = body_velocity if type(body_velocity) is list else _floats(body_velocity)
+        rp = ref_pos.tolist() if type(ref_pos) is nd else _floats(ref_pos)
+        rv = ref_vel.tolist() if type(ref_vel) is nd else _floats(ref_vel)
+        ra = ref_acc.tolist() if type(ref_acc) is nd else _floats(ref_acc)
+        if native is not None:
+            # the lines of _step, compiled (the same numbers, bit for bit:
+            # tests/plants/test_native_kernels.py); None: the case is _step's
+            out = native.chassis_step(
+                q,
+                v,
+                rp,
+                rv,
+                ra,
+                self._native_consts,
+                self.adaptation,
+                adapt,
+                coupling_feedforward,
+                lateral_force_n,
+                lateral_weight,
+            )
+            if out is not None:
+                self.error_m, self.sliding_mps, force, self.reference_yaw_rate_radps = out
+                self.error_bounded = False
+                self.force_n = force
+                return force
+        return self._step(
+            q, v, rp, rv, ra, adapt, coupling_feedforward, lateral_force_n, lateral_weight
+        )
+
+    def _step(
+        self,
+        q: list[float],
+        v: list[float],
+        rp: list[float],
+        rv: list[float],
+        ra: list[float],
+        adapt: bool,
+        coupling_feedforward: bool,
+        lateral_force_n: float | None,
+        lateral_weight: float,
+    ) -> tuple[float, float]:
+        """The step on its inputs as floats, in Python.
+
+        The error bound's case and the non-finite ones, and all steps where no kernel was
+        built; q, v, rp, rv, ra: pose, velocity, reference position, velocity, acceleration.
+        """
+        L, lam = self.lookahead_m, self.gains.lambda_1ps
+        x, y, phi = q
+        vx, vy, w = v
+        ref_x, ref_y = rp
+        ref_vx, ref_vy = rv
+        ref_ax, ref_ay = ra
         c, s = math.cos(phi), math.sin(phi)
         # measured o_z and odot_z (v_y included: it is what the sensors see)
         ozx, ozy = x + L * c, y + L * s

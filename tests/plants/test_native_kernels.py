@@ -21,9 +21,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ssmr_mj.controllers import allocation, belt_arc, tyre
+from ssmr_mj.controllers import allocation, belt_arc, chassis_arc, tyre
 from ssmr_mj.controllers.allocation import AllocationSettings, ControlAllocation
 from ssmr_mj.controllers.belt_arc import BeltArc, BeltArcGains
+from ssmr_mj.controllers.chassis_arc import ChassisArc, ChassisArcGains
 from ssmr_mj.controllers.encoder_check import EncoderCheckSettings
 from ssmr_mj.plants import reference
 from ssmr_mj.plants.reference import ReferencePlant
@@ -59,12 +60,12 @@ needs_kernels = pytest.mark.skipif(
 @contextlib.contextmanager
 def python_code():
     """Runs the block on the Python loops (the fallback of a machine without a compiler)."""
-    saved = reference.native, allocation.native, belt_arc.native
-    reference.native = allocation.native = belt_arc.native = None
+    saved = reference.native, allocation.native, belt_arc.native, chassis_arc.native
+    reference.native = allocation.native = belt_arc.native = chassis_arc.native = None
     try:
         yield
     finally:
-        reference.native, allocation.native, belt_arc.native = saved
+        reference.native, allocation.native, belt_arc.native, chassis_arc.native = saved
 
 
 def _series_bytes(result, extra) -> dict[str, bytes]:
@@ -432,3 +433,77 @@ def test_the_compiled_fsum_leaves_special_values_to_math_fsum():
     assert native.fsum([]) == 0.0
     for values in ([1.0, math.nan], [math.inf, 1.0], [1e308, 1e308], [1, 2.0], [0.0] * 1025):
         assert native.fsum(values) is None, values
+
+
+def _chassis_state(arc: ChassisArc) -> bytes:
+    ad = arc.adaptation
+    values = (
+        *arc.error_m,
+        *arc.sliding_mps,
+        *arc.force_n,
+        arc.reference_yaw_rate_radps,
+        float(arc.error_bounded),
+        *ad.estimate,
+        *map(float, ad.projected),
+    )
+    return np.array(values).tobytes()
+
+
+@needs_kernels
+@pytest.mark.parametrize("max_error", [None, 0.02])
+def test_the_chassis_step_is_the_python_step(max_error):
+    # random call sequences (large errors: the bound acts; tiny and huge estimates: the
+    # projection acts), kernel and Python side by side, every output and state compared
+    rng = np.random.default_rng(11)
+    gains = ChassisArcGains(gamma=(5.0, 0.3, 1380.0, 0.0, 1380.0, 40.0))
+    pair = [
+        ChassisArc(gains, ROBOT, 0.3, 0.01, feedback_nspm=(400, 1200), max_error_m=max_error)
+        for _ in range(2)
+    ]
+    seen_bound = seen_projection = False
+    for k in range(400):
+        scale = (1e-3, 1.0, 50.0)[k % 3]
+        pose = rng.normal(size=3) * scale
+        velocity = (rng.normal(size=3) * scale).tolist()
+        ref = [rng.normal(size=2) * scale for _ in range(3)]
+        if k % 17 == 0:
+            velocity[k % 3] = math.nan
+        lateral = None if k % 4 == 0 else float(rng.normal() * 100)
+        flags = dict(
+            adapt=k % 5 != 0,
+            coupling_feedforward=k % 2 == 0,
+            lateral_force_n=lateral,
+            lateral_weight=float(rng.uniform()),
+        )
+        native = pair[0].step(pose, list(velocity), *ref, **flags)
+        with python_code():
+            python = pair[1].step(pose, list(velocity), *ref, **flags)
+        assert np.array(native).tobytes() == np.array(python).tobytes()
+        assert _chassis_state(pair[0]) == _chassis_state(pair[1]), k
+        seen_bound |= pair[0].error_bounded
+        seen_projection |= any(pair[0].adaptation.projected)
+        if k % 50 == 49:
+            for arc in pair:
+                arc.reset()
+    assert seen_projection and seen_bound == (max_error is not None)
+
+
+@needs_kernels
+def test_the_chassis_step_fails_like_the_python_step():
+    errors = []
+    for native in (True, False):
+        arc = ChassisArc(ChassisArcGains(yaw_friction_speed_scale_radps=0.0), ROBOT, 0.3, 0.01)
+        with contextlib.nullcontext() if native else python_code():
+            with pytest.raises(ZeroDivisionError) as error:
+                arc.step(np.zeros(3), [0.5, 0.0, 0.1], np.ones(2), np.ones(2), np.zeros(2))
+        errors.append((str(error.value), _chassis_state(arc)))
+    assert errors[0] == errors[1]
+    assert chassis_arc.native.chassis_step([0.0], [], [], [], [], (), None, 1, 1, None, 1.0) is None
+    arc = ChassisArc(ChassisArcGains(), ROBOT, 0.3, 0.01, max_error_m=0.02)
+    finite = ([0.0, 0.0, 0.0], [0.5, 0.0, 0.1], [0.3, 0.01], [1.0, 0.0], [0.0, 0.0])
+    args = (arc._native_consts, arc.adaptation, True, True, 10.0, 0.5)
+    assert chassis_arc.native.chassis_step(*finite, *args) is not None  # the kernel's case
+    # the bound acting, a NaN: the Python step's
+    assert chassis_arc.native.chassis_step(*finite[:2], [1.0, 1.0], *finite[3:], *args) is None
+    nan_speed = [0.5, math.nan, 0.1]
+    assert chassis_arc.native.chassis_step(finite[0], nan_speed, *finite[2:], *args) is None
