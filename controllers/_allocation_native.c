@@ -454,7 +454,65 @@ static PyObject *py_inverse_slip(PyObject *module, PyObject *const *args, Py_ssi
     return Py_BuildValue("(ddd)", out[0], out[1], out[2]);
 }
 
+/* The floats of a list of exactly 4, or 0 (no exception) where it is not one. */
+static int exact4(PyObject *obj, double *out) {
+    if (!PyList_Check(obj) || PyList_GET_SIZE(obj) != 4) return 0;
+    for (int i = 0; i < 4; i++) {
+        PyObject *item = PyList_GET_ITEM(obj, i);
+        if (!PyFloat_CheckExact(item)) return 0;
+        out[i] = PyFloat_AS_DOUBLE(item);
+    }
+    return 1;
+}
+
+/* TyreModelTrust.predicted_lateral_accel (controllers/model_trust.py), compiled: the same
+ * operations in the same order (the tyre model's lateral force per wheel, its sum, over m,
+ * minus omega v_x). Returns the float, or None where the Python method must say: an input
+ * is not a float (or a list of 4 floats) or not finite, m is zero (ZeroDivisionError), or the
+ * result is not finite (a NaN on the way: its sign bit is Python's evaluation order's).
+ *
+ * lateral_accel(slip_x, v_y, v_x, omega, friction, loads, (k_s, G(0), m, x_0, ..., x_3)) */
+static PyObject *py_lateral_accel(PyObject *module, PyObject *const *args, Py_ssize_t nargs) {
+    (void)module;
+    if (nargs != 7) {
+        PyErr_Format(PyExc_TypeError, "lateral_accel: need 7 arguments, got %zd", nargs);
+        return NULL;
+    }
+    double slip[4], loads[4], k[7], x[4];
+    PyObject *consts = args[6];
+    if (!exact4(args[0], slip) || !exact4(args[5], loads) || !PyTuple_Check(consts)
+        || PyTuple_GET_SIZE(consts) != 7)
+        Py_RETURN_NONE;
+    for (int n = 1; n <= 4; n++) {
+        if (!PyFloat_CheckExact(args[n])) Py_RETURN_NONE;
+        x[n - 1] = PyFloat_AS_DOUBLE(args[n]);
+    }
+    for (int n = 0; n < 7; n++) {
+        PyObject *item = PyTuple_GET_ITEM(consts, n);
+        if (!PyFloat_CheckExact(item)) Py_RETURN_NONE;
+        k[n] = PyFloat_AS_DOUBLE(item);
+    }
+    const double v_y = x[0], v_x = x[1], omega = x[2], friction = x[3];
+    const double k_s = k[0], g0 = k[1], m = k[2];
+    for (int i = 0; i < 4; i++)
+        if (!isfinite(slip[i]) || !isfinite(loads[i]) || !isfinite(x[i])) Py_RETURN_NONE;
+    if (m == 0.0) Py_RETURN_NONE;
+    double total = 0.0;
+    for (int i = 0; i < 4; i++) {
+        const double s_x = slip[i];
+        const double s_y = -(v_y + k[3 + i] * omega);
+        const double a = sqrt(s_x * s_x + s_y * s_y);
+        const double g = a > 1e-12 ? TWO_OVER_PI * atan(k_s * a) / a : g0;
+        total += g * s_y * friction * loads[i];
+    }
+    const double out = total / m - omega * v_x;
+    if (!isfinite(out)) Py_RETURN_NONE;
+    return PyFloat_FromDouble(out);
+}
+
 static PyMethodDef methods[] = {
+    {"lateral_accel", (PyCFunction)(void (*)(void))py_lateral_accel, METH_FASTCALL,
+     "TyreModelTrust.predicted_lateral_accel, compiled; None where Python must say."},
     {"allocate", (PyCFunction)(void (*)(void))py_allocate, METH_FASTCALL,
      "ControlAllocation.allocate, compiled (see the source)."},
     {"filter_loads", (PyCFunction)(void (*)(void))py_filter_loads, METH_FASTCALL,

@@ -26,6 +26,11 @@ from ssmr_mj.controllers.tyre import TWO_OVER_PI
 from ssmr_mj.errors import ConfigError
 from ssmr_mj.robot.params import CHI
 
+try:  # the prediction compiled (controllers/_allocation_native.c), where it could be built
+    from ssmr_mj.controllers import _allocation_native as native
+except ImportError:  # pragma: no cover - no compiler at install time: the Python loop runs
+    native = None
+
 
 @dataclass(frozen=True)
 class ModelTrustSettings:
@@ -82,6 +87,10 @@ class TyreModelTrust:
         self._k_s = slip_speed_constant_spm
         self._g0 = TWO_OVER_PI * slip_speed_constant_spm  # G(0)
         self._chi_half_l = tuple(CHI[i] * half_wheelbase_m for i in range(4))  # x_i
+        # (floats: what Python's mixed arithmetic makes of them)
+        self._native_consts = tuple(
+            float(v) for v in (slip_speed_constant_spm, self._g0, mass_kg, *self._chi_half_l)
+        )
         self._ts = control_period_s
         self._gain = control_period_s / (settings.window_s + control_period_s)
         # update's settings, read once (the settings are frozen)
@@ -121,6 +130,14 @@ class TyreModelTrust:
             friction: f_k the controller assumes.
             loads_n: Nhat_i (4,), N.
         """
+        if native is not None:
+            # the loop below, compiled (the same numbers, bit for bit:
+            # tests/plants/test_native_kernels.py); None: the case is the loop's
+            out = native.lateral_accel(
+                slip_x_mps, v_y, v_x, omega, friction, loads_n, self._native_consts
+            )
+            if out is not None:
+                return out
         # normalized_force(s_x, s_y, k_s)[1] inlined, operation for operation (the same
         # numbers; tests/controllers/test_model_trust.py checks it against the function)
         k_s, g0 = self._k_s, self._g0

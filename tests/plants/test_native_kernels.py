@@ -21,11 +21,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ssmr_mj.controllers import allocation, belt_arc, chassis_arc, tyre
+from ssmr_mj.controllers import allocation, belt_arc, chassis_arc, model_trust, tyre
 from ssmr_mj.controllers.allocation import AllocationSettings, ControlAllocation
 from ssmr_mj.controllers.belt_arc import BeltArc, BeltArcGains
 from ssmr_mj.controllers.chassis_arc import ChassisArc, ChassisArcGains
 from ssmr_mj.controllers.encoder_check import EncoderCheckSettings
+from ssmr_mj.controllers.model_trust import ModelTrustSettings, TyreModelTrust
 from ssmr_mj.plants import reference
 from ssmr_mj.plants.reference import ReferencePlant
 from ssmr_mj.robot.params import GRAVITY_MPS2, RobotParams
@@ -60,12 +61,15 @@ needs_kernels = pytest.mark.skipif(
 @contextlib.contextmanager
 def python_code():
     """Runs the block on the Python loops (the fallback of a machine without a compiler)."""
-    saved = reference.native, allocation.native, belt_arc.native, chassis_arc.native
-    reference.native = allocation.native = belt_arc.native = chassis_arc.native = None
+    modules = (reference, allocation, belt_arc, chassis_arc, model_trust)
+    saved = [m.native for m in modules]
+    for m in modules:
+        m.native = None
     try:
         yield
     finally:
-        reference.native, allocation.native, belt_arc.native, chassis_arc.native = saved
+        for m, native in zip(modules, saved, strict=True):
+            m.native = native
 
 
 def _series_bytes(result, extra) -> dict[str, bytes]:
@@ -507,3 +511,27 @@ def test_the_chassis_step_fails_like_the_python_step():
     assert chassis_arc.native.chassis_step(*finite[:2], [1.0, 1.0], *finite[3:], *args) is None
     nan_speed = [0.5, math.nan, 0.1]
     assert chassis_arc.native.chassis_step(finite[0], nan_speed, *finite[2:], *args) is None
+
+
+@needs_kernels
+def test_the_trust_prediction_is_the_python_loop():
+    trust = TyreModelTrust(ModelTrustSettings(), ROBOT.total_mass_kg, 0.2, 90.0, 0.01)
+    rng = np.random.default_rng(5)
+    compiled = 0
+    for k in range(2000):
+        scale = (1e-14, 1e-3, 1.0, 1e3, 1e160)[k % 5]
+        slips = (rng.normal(size=4) * scale).tolist()
+        v_y, v_x, omega = (rng.normal(size=3) * scale).tolist()
+        loads = rng.uniform(0, 100, size=4).tolist()
+        if k % 13 == 0:
+            slips[k % 4] = (math.nan, math.inf, -math.inf, 0.0)[k % 4]
+        if k % 7 == 0:
+            slips[k % 4] = 0.0
+            v_y, omega = 0.0, 0.0  # a = 0: the G(0) branch
+        args = (slips, v_y, v_x, omega, float(rng.uniform(0.1, 1.0)), loads)
+        native = trust.predicted_lateral_accel(*args)
+        with python_code():
+            python = trust.predicted_lateral_accel(*args)
+        assert np.float64(native).tobytes() == np.float64(python).tobytes(), (k, args)
+        compiled += model_trust.native.lateral_accel(*args, trust._native_consts) is not None
+    assert 1000 < compiled < 2000  # both paths taken
