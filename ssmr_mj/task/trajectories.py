@@ -21,7 +21,9 @@ from __future__ import annotations
 
 import bisect
 import dataclasses
+import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -35,9 +37,28 @@ Sample = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 def _sample(px: float, py: float, vx: float, vy: float, ax: float, ay: float) -> Sample:
-    # one array and three views of it: a third less than three arrays (sampled 2-3x a period)
-    buf = np.array((px, py, vx, vy, ax, ay))
-    return buf[0:2], buf[2:4], buf[4:6]
+    return np.array((px, py)), np.array((vx, vy)), np.array((ax, ay))
+
+
+def _remembers_last(sample: Callable[[Any, float], Sample]) -> Callable[[Any, float], Sample]:
+    """Makes ``sample`` hand back its last sample when asked at the same time again.
+
+    The controller's governor and the runner sample the reference at the same t each period
+    (the governor at t - lag, lag 0 unless it slowed); a sample is a function of t alone, so
+    the second call returns the first's arrays (the same objects: callers read them). t = 0
+    is not remembered (0.0 == -0.0, whose samples may differ in the sign of a zero).
+    """
+
+    @functools.wraps(sample)
+    def remembering(self: Any, t: float) -> Sample:
+        last = self.__dict__.get("_last_sample")
+        if last is not None and last[0] == t and t != 0.0:
+            return last[1]
+        out = sample(self, t)
+        object.__setattr__(self, "_last_sample", (t, out))  # (frozen: not a field)
+        return out
+
+    return remembering
 
 
 @dataclass(frozen=True)
@@ -59,6 +80,7 @@ class STrajectory:
     drift_mps: float = 0.5
     default_duration_s: float = 20.0
 
+    @_remembers_last
     def sample(self, t: float) -> Sample:
         """Returns position (2,) m, velocity (2,) m/s and acceleration (2,) m/s^2 at t s."""
         a, w = self.amplitude_m, self.frequency_radps
@@ -117,6 +139,7 @@ class FigureEight:
     fast_time_constant_s: float = 10.0
     default_duration_s: float = 40.0 * math.pi
 
+    @_remembers_last
     def sample(self, t: float) -> Sample:
         """Returns position (2,) m, velocity (2,) m/s and acceleration (2,) m/s^2 at t s."""
         a = self.amplitude_m
@@ -144,6 +167,7 @@ class Line:
     speed_mps: float = 1.0
     default_duration_s: float = 10.0
 
+    @_remembers_last
     def sample(self, t: float) -> Sample:
         """Returns position (2,) m, velocity (2,) m/s and acceleration (2,) m/s^2 at t s."""
         vx = self.speed_mps * math.cos(self.heading_rad)
@@ -176,6 +200,7 @@ class Circle:
         if self.radius_m <= 0:
             raise ConfigError(f"circle.radius_m: must be > 0, got {self.radius_m}")
 
+    @_remembers_last
     def sample(self, t: float) -> Sample:
         """Returns position (2,) m, velocity (2,) m/s and acceleration (2,) m/s^2 at t s."""
         rad = self.radius_m
@@ -214,6 +239,7 @@ class Lemniscate:
     phase_rad: float = 0.0
     default_duration_s: float = 10.0 * math.pi
 
+    @_remembers_last
     def sample(self, t: float) -> Sample:
         """Returns position (2,) m, velocity (2,) m/s and acceleration (2,) m/s^2 at t s."""
         a, w = self.half_width_m, self.frequency_radps
@@ -306,6 +332,7 @@ class Spline:
         """Time of the last knot, s."""
         return self._knots[-1] - self._knots[0]
 
+    @_remembers_last
     def sample(self, t: float) -> Sample:
         """Returns position (2,) m, velocity (2,) m/s and acceleration (2,) m/s^2 at t s."""
         knots = self._knots
