@@ -55,8 +55,12 @@ demo: $(STAMP)
 drive: $(STAMP)
 	MUJOCO_GL=egl $(VENV)/bin/ssmr demo
 
+# The suite is sized for 2 cores: two pytest-xdist workers, each taking whole test files (a
+# file's module fixtures are built once, and its tests' order is kept). TEST_WORKERS=0 runs it
+# in this one process.
+TEST_WORKERS ?= 2
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q $(if $(filter 0,$(TEST_WORKERS)),,-n $(TEST_WORKERS) --dist loadfile)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -26,6 +26,7 @@ MODULES = {
     "mcap": "mcap.writer",
     "pillow": "PIL.Image",
     "tomli-w": "tomli_w",
+    "pytest-xdist": "xdist",
     "imageio-ffmpeg": "imageio_ffmpeg",
     "matplotlib": "matplotlib.pyplot",
     "ray": "ray",

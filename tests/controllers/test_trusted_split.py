@@ -101,5 +101,8 @@ def test_on_mujoco_the_split_never_starts_so_nothing_changes():
         return _metrics("mujoco", "figure8", "coordinated_arc", *sets)
 
     assert figure8(OFF) == figure8()
-    # the check can fail: started at any trust, the split changes the run
-    assert figure8("controller.gains.fidelity.split_trust=0.0") != figure8()
+    # the check can fail: started at any trust, the split changes the run (within 12 s already,
+    # so two short runs show it instead of a third whole one)
+    assert figure8("duration_s=12", "controller.gains.fidelity.split_trust=0.0") != figure8(
+        "duration_s=12"
+    )
