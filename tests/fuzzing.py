@@ -8,10 +8,14 @@ bound is hypothesis's ``deadline`` on each case.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import io
+import shutil
+import tempfile
 import tracemalloc
 from collections.abc import Sequence
+from pathlib import Path
 
 from ssmr_mj import cli
 
@@ -21,6 +25,17 @@ MAX_PEAK_BYTES = 300 * 1024 * 1024
 DEADLINE_MS = 30000
 """Longest a case may take: a hang guard, not a speed bound (the slowest valid case is a short
 MuJoCo run, ~0.5 s; 8 s failed now and then on a 2-core machine loaded 6-8x)."""
+
+
+def scratch_folder(prefix: str) -> Path:
+    """Returns a new folder for a suite's generated files, removed when the process ends.
+
+    The suites make it at import (their strategies name files in it); each left 2-25 MB in the
+    temporary folder per test run before.
+    """
+    path = Path(tempfile.mkdtemp(prefix=prefix))
+    atexit.register(shutil.rmtree, path, ignore_errors=True)
+    return path
 
 
 def run_cli(argv: Sequence[str]) -> tuple[int, str, str]:

@@ -9,17 +9,15 @@ runs); huge ones must be refused by counting, within the time and memory bound o
 
 import itertools
 import os
-import tempfile
-from pathlib import Path
 
 import pytest
-from fuzzing import DEADLINE_MS, check_outcome
+from fuzzing import DEADLINE_MS, check_outcome, scratch_folder
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from ssmr_mj.scenario.tomlio import dumps
 
-WORK = Path(tempfile.mkdtemp(prefix="ssmr-fuzz-batch-"))
+WORK = scratch_folder("ssmr-fuzz-batch-")
 FIFO = WORK / "fifo.toml"
 os.mkfifo(FIFO)
 _counter = itertools.count()

@@ -7,15 +7,13 @@ for the checks and bounds.
 """
 
 import os
-import tempfile
-from pathlib import Path
 
 import pytest
-from fuzzing import DEADLINE_MS, check_outcome
+from fuzzing import DEADLINE_MS, check_outcome, scratch_folder
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-WORK = Path(tempfile.mkdtemp(prefix="ssmr-fuzz-cli-"))
+WORK = scratch_folder("ssmr-fuzz-cli-")
 (WORK / "afile").write_text("not a folder")
 FIFO = WORK / "fifo.toml"
 os.mkfifo(FIFO)

@@ -7,18 +7,16 @@ channel, bit for bit (only wall-clock metadata and the scenario's name may diffe
 
 import itertools
 import json
-import tempfile
-from pathlib import Path
 
 import pytest
-from fuzzing import run_cli
+from fuzzing import run_cli, scratch_folder
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from ssmr_mj.log.mcap import open_log
 from ssmr_mj.scenario.core import parse_scenario
 
-WORK = Path(tempfile.mkdtemp(prefix="ssmr-flags-"))
+WORK = scratch_folder("ssmr-flags-")
 _COUNTER = itertools.count()
 
 FLAGS = {
