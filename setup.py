@@ -22,6 +22,12 @@ setup(
             optional=True,
         ),
         Extension(
+            "ssmr_mj.plants._mujoco_native",
+            ["ssmr_mj/plants/_mujoco_native.c"],
+            extra_compile_args=FLAGS,
+            optional=True,
+        ),
+        Extension(
             "ssmr_mj.controllers._allocation_native",
             ["controllers/_allocation_native.c"],
             extra_compile_args=FLAGS,

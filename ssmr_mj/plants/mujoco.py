@@ -6,8 +6,10 @@ integer number of physics steps. Motor torques are held (zero-order hold) over a
 
 from __future__ import annotations
 
+import ctypes
 import logging
 import math
+from pathlib import Path
 from typing import ClassVar
 
 import mujoco
@@ -50,6 +52,37 @@ def _route_mujoco_warning(text: str) -> None:
 
 
 mujoco.set_mju_user_warning(_route_mujoco_warning)
+
+
+def _bind_kernel() -> object | None:
+    """Returns the compiled control period bound to the loaded libmujoco, or None.
+
+    ``_mujoco_native.c`` calls ``mj_step`` through its address: ctypes opens the library file
+    inside the mujoco package, which the dynamic loader resolves to the copy ``import mujoco``
+    loaded. The warning handler set above is read back through it to prove that; where it is
+    not (or no compiler built the kernel), the Python loop of ``Simulation.step`` runs.
+    """
+    try:
+        from ssmr_mj.plants import _mujoco_native as kernel
+    except ImportError:  # pragma: no cover - a machine without a compiler
+        return None
+    files = sorted(Path(mujoco.__file__).parent.glob("libmujoco.so.*"))
+    if len(files) != 1:  # pragma: no cover - another platform's wheel
+        return None
+    lib = ctypes.CDLL(str(files[0]))
+    if ctypes.c_void_p.in_dll(lib, "mju_user_warning").value is None:  # pragma: no cover
+        return None  # not the library the bindings use
+    address = ctypes.cast
+    kernel.bind(
+        address(lib.mj_step, ctypes.c_void_p).value,
+        address(lib._mjPRIVATE_setTlsLogHandler, ctypes.c_void_p).value,
+        address(lib._mjPRIVATE_getGlobalLogHandler, ctypes.c_void_p).value,
+        mujoco.FatalError,
+    )
+    return kernel
+
+
+native = _bind_kernel()
 
 
 def _resolve_terrain(terrain: object | None) -> object:
@@ -114,8 +147,6 @@ class Simulation:
         self.model = compile_spec(self.spec)
         self.data = mujoco.MjData(self.model)
         self._index()
-        self._last_yaw = 0.0
-        self._yaw_turns = 0.0
         self.reset(InitialState())
 
     # --- set-up ----------------------------------------------------------------------------
@@ -177,6 +208,37 @@ class Simulation:
         self._torque_limit = r.motor_torque_limit_nm
         self._warning_counts = np.zeros(len(self.data.warning.number), dtype=int)
         self._warning_total = 0
+        self._mean_load = np.zeros(4)
+        self._yaw_state = np.zeros(2)  # yaw_rad's last wrapped yaw and its turns, rad
+        d = self.data
+        if len(d.ctrl) != 4 or len(d.qvel) < self._root_v + 6:
+            raise AssertionError("the plant has four motors and a free root joint")
+        warnings = d.warning.number
+        # _mujoco_native.period's layout (its L_* order): the addresses of this MjModel, this
+        # MjData and of the arrays it reads in that MjData's memory, which the Simulation keeps
+        self._layout = np.array(
+            [
+                m._address,
+                d._address,
+                self._n_sub,
+                d.sensordata.ctypes.data,
+                self._load_slice.start,
+                d.qpos.ctypes.data,
+                len(d.qpos),
+                d.qvel.ctypes.data,
+                len(d.qvel),
+                d.xmat[1].ctypes.data,
+                d.ctrl.ctypes.data,
+                len(d.ctrl),
+                warnings.ctypes.data,
+                warnings.strides[0],
+                len(warnings),
+                self._root_q,
+                self._root_v,
+                *self._s_observed,
+            ],
+            dtype=np.int64,
+        )
 
     @property
     def n_substeps(self) -> int:
@@ -252,9 +314,8 @@ class Simulation:
         d.qvel[self._gear_v] = np.asarray(wheel_speed) * r.belt_ratio
         mujoco.mj_forward(m, d)
         self._sync_warnings()
-        self._mean_load = d.sensordata[self._load_slice].copy()
-        self._last_yaw = yaw
-        self._yaw_turns = 0.0
+        self._mean_load[:] = d.sensordata[self._load_slice]
+        self._yaw_state[:] = (yaw, 0.0)
         self._check()
         return self.observe()
 
@@ -273,6 +334,27 @@ class Simulation:
             if type(motor_torque_nm) is np.ndarray and motor_torque_nm.ndim == 1
             else None
         )
+        if native is not None and command is not None:
+            # This method's Python from here to observe's end, in C (_mujoco_native.c): the
+            # same mj_step calls and the same numbers. 1: a command it leaves to the code
+            # below; 2: _check has something to look at.
+            buf = np.empty(FLAT_SIZE)
+            status = native.period(
+                self._layout,
+                command,
+                self._torque_limit,
+                buf,
+                self._mean_load,
+                self._yaw_state,
+                self._warning_total,
+                self.robot.damper_length_m,
+                self._deflection_gain,
+            )
+            if status == 0:
+                return from_flat(float(d.time), buf)
+            if status == 2:
+                self._check()
+                return self.observe()
         if command is None or not all(map(math.isfinite, command)):
             if not np.isfinite(motor_torque_nm).all():
                 raise PhysicsError(
@@ -296,7 +378,7 @@ class Simulation:
             t2 += l2
             t3 += l3
         n = self._n_sub
-        self._mean_load = [t0 / n, t1 / n, t2 / n, t3 / n]
+        self._mean_load[:] = [t0 / n, t1 / n, t2 / n, t3 / n]
         self._check()
         return self.observe()
 
@@ -331,13 +413,14 @@ class Simulation:
         """Returns the chassis heading, rad, unwrapped across turns."""
         w, x, y, z = self.data.qpos[self._root_q + 3 : self._root_q + 7].tolist()
         yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-        step = yaw - self._last_yaw
+        last, turns = self._yaw_state.tolist()
+        step = yaw - last
         if step > math.pi:
-            self._yaw_turns -= 2 * math.pi
+            turns -= 2 * math.pi
         elif step < -math.pi:
-            self._yaw_turns += 2 * math.pi
-        self._last_yaw = yaw
-        return yaw + self._yaw_turns
+            turns += 2 * math.pi
+        self._yaw_state[:] = (yaw, turns)
+        return yaw + turns
 
     def observe(self) -> Observation:
         """Returns the current observation (true state and sensor readings).
@@ -375,7 +458,7 @@ class Simulation:
         mujoco.mj_setState(self.model, self.data, np.asarray(state, dtype=float), STATE_SPEC)
         mujoco.mj_forward(self.model, self.data)
         self._sync_warnings()
-        self._mean_load = self.data.sensordata[self._load_slice].copy()
+        self._mean_load[:] = self.data.sensordata[self._load_slice]
 
     # --- faults (ssmr_mj.plants.base.FaultTarget) ------------------------------------------------
     # The fault operations of ssmr_mj.faults. Each changes a model field MuJoCo reads on every

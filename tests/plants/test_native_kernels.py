@@ -2,7 +2,8 @@
 
 ``ssmr_mj.plants._reference_native`` runs the reference plant's control period,
 ``ssmr_mj.controllers._allocation_native`` the allocation (allocate, the load filter) and
-``ssmr_mj.controllers._belt_native`` the belt ARC's loop over the wheels; each
+``ssmr_mj.controllers._belt_native`` the belt ARC's loop over the wheels,
+``ssmr_mj.plants._mujoco_native`` the MuJoCo plant's control period (its mj_step calls); each
 module falls back to its Python code when the kernel could not be built. Both paths must give
 the same bytes: on real closed-loop runs (both plants) and on random inputs, saturated ones
 included.
@@ -25,6 +26,7 @@ from ssmr_mj.controllers import allocation, belt_arc, tyre
 from ssmr_mj.controllers.allocation import AllocationSettings, ControlAllocation
 from ssmr_mj.controllers.belt_arc import BeltArc, BeltArcGains
 from ssmr_mj.controllers.encoder_check import EncoderCheckSettings
+from ssmr_mj.plants import mujoco as mujoco_plant
 from ssmr_mj.plants import reference
 from ssmr_mj.plants.reference import ReferencePlant
 from ssmr_mj.robot.params import GRAVITY_MPS2, RobotParams
@@ -48,23 +50,27 @@ def test_the_kernels_are_built_where_a_compiler_is():
     assert reference.native is not None, "ssmr_mj/plants/_reference_native.c did not build"
     assert allocation.native is not None, "controllers/_allocation_native.c did not build"
     assert belt_arc.native is not None, "controllers/_belt_native.c did not build"
+    assert mujoco_plant.native is not None, "ssmr_mj/plants/_mujoco_native.c did not build"
 
+
+KERNEL_MODULES = (reference, allocation, belt_arc, mujoco_plant)
 
 needs_kernels = pytest.mark.skipif(
-    reference.native is None or allocation.native is None or belt_arc.native is None,
-    reason="kernels not built",
+    any(module.native is None for module in KERNEL_MODULES), reason="kernels not built"
 )
 
 
 @contextlib.contextmanager
 def python_code():
     """Runs the block on the Python loops (the fallback of a machine without a compiler)."""
-    saved = reference.native, allocation.native, belt_arc.native
-    reference.native = allocation.native = belt_arc.native = None
+    saved = [module.native for module in KERNEL_MODULES]
+    for module in KERNEL_MODULES:
+        module.native = None
     try:
         yield
     finally:
-        reference.native, allocation.native, belt_arc.native = saved
+        for module, kernel in zip(KERNEL_MODULES, saved, strict=True):
+            module.native = kernel
 
 
 def _series_bytes(result, extra) -> dict[str, bytes]:
@@ -110,12 +116,13 @@ def test_reference_runs_are_bit_identical_to_the_python_code(plant_settings):
 
 
 @needs_kernels
-def test_a_mujoco_run_is_bit_identical_to_the_python_allocation():
+@pytest.mark.parametrize("terrain", ["flat", "iso-c"])
+def test_a_mujoco_run_is_bit_identical_to_the_python_code(terrain):
     from ssmr_mj.plants.mujoco import Simulation
 
     def run() -> dict[str, bytes]:
         result = run_closed_loop(
-            Simulation(terrain="flat"),
+            Simulation(terrain=terrain),
             create_controller("coordinated_arc"),
             make_trajectory("figure8"),
             duration_s=1.5,
@@ -126,6 +133,90 @@ def test_a_mujoco_run_is_bit_identical_to_the_python_allocation():
     with python_code():
         python = run()
     assert [k for k in native if native[k] != python[k]] == []
+    assert len(native["t_s"]) == 8 * 150
+
+
+@needs_kernels
+def test_a_mujoco_fault_run_is_bit_identical_to_the_python_code():
+    # every fault operation that changes the model or the applied wrench between periods
+    from ssmr_mj.run.scenario_run import run_scenario
+    from ssmr_mj.scenario.core import scenario_from_dict
+
+    events = [
+        {"kind": "payload_step", "t_s": 0.2, "mass_kg": 6.0},
+        {"kind": "push", "t_s": 0.3, "force_n": [0.0, 100.0], "duration_s": 0.2},
+        {"kind": "friction_change", "t_s": 0.4, "friction_mu": 0.3},
+        {"kind": "belt_tooth_skip", "t_s": 0.5, "wheel": "rr", "teeth": 2},
+        {"kind": "belt_slip", "t_s": 0.6, "wheel": "fl", "stiffness_scale": 0.2},
+        {"kind": "weak_damper", "t_s": 0.7, "wheel": "fr", "damping_scale": 0.3},
+    ]
+    data = {"plant": "mujoco", "trajectory": {"kind": "s"}, "duration_s": 1.2}
+    scenario = scenario_from_dict({**data, "terrain": {"preset": "iso-c"}, "events": events})
+
+    def run() -> tuple[dict[str, bytes], list]:
+        outcome = run_scenario(scenario)
+        assert outcome.status == "completed", outcome.reason
+        return _series_bytes(outcome.result, []), outcome.events
+
+    native = run()
+    with python_code():
+        python = run()
+    assert [k for k in native[0] if native[0][k] != python[0][k]] == []
+    assert native[1] == python[1]
+    assert len(native[1]) >= len(events)
+
+
+def _mujoco_failure(prepare) -> tuple[str, str]:
+    from ssmr_mj.plants.mujoco import Simulation
+
+    sim = Simulation(terrain="flat")
+    sim.step(np.full(4, 0.2))
+    prepare(sim)
+    with pytest.raises(Exception) as raised:
+        sim.step(np.full(4, 0.2))
+    return type(raised.value).__name__, str(raised.value)
+
+
+@needs_kernels
+def test_an_error_inside_mj_step_raises_as_through_the_bindings():
+    # mjERROR inside the kernel's mj_step: the bindings' mujoco.FatalError with MuJoCo's
+    # message, not the default handler's exit; the log handler is restored after it
+    import mujoco
+
+    def bad_integrator(sim) -> None:
+        sim.model.opt.integrator = 99  # mj_step's switch: mjERROR("invalid integrator")
+
+    native = _mujoco_failure(bad_integrator)
+    with python_code():
+        python = _mujoco_failure(bad_integrator)
+    assert native == python == ("FatalError", "mj_step: invalid integrator")
+    sim = mujoco_plant.Simulation(terrain="flat")
+    sim.model.opt.integrator = 99
+    with pytest.raises(mujoco.FatalError):
+        sim.step(np.zeros(4))
+    sim.model.opt.integrator = int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
+    sim.reset(mujoco_plant.InitialState())
+    assert np.isfinite(sim.step(np.zeros(4)).pose).all()
+
+
+@needs_kernels
+def test_a_warning_inside_the_kernel_is_logged_and_raised_as_in_the_python_code(caplog):
+    # MuJoCo's warning goes on to the project's handler (the logger) and _check raises the
+    # same PhysicsError at the same time
+    def bad_velocity(sim) -> None:
+        sim.data.qvel[0] = np.inf
+
+    with caplog.at_level("WARNING", logger="ssmr_mj.mujoco"):
+        native = _mujoco_failure(bad_velocity)
+        native_log = [r.getMessage() for r in caplog.records]
+        caplog.clear()
+        with python_code():
+            python = _mujoco_failure(bad_velocity)
+        python_log = [r.getMessage() for r in caplog.records]
+    assert native == python
+    # MuJoCo resets the data on the bad velocity (time 0) and steps the period on: t = 0.01
+    assert native[0] == "PhysicsError" and "bad velocity" in native[1] and "0.0100" in native[1]
+    assert native_log == python_log and "QVEL" in native_log[0]
 
 
 finite = st.floats(-3.0, 3.0, allow_nan=False)
