@@ -210,13 +210,21 @@ class Simulation:
         self._warning_total = 0
         self._mean_load = np.zeros(4)
         self._yaw_state = np.zeros(2)  # yaw_rad's last wrapped yaw and its turns, rad
+        self._layout = self._kernel_layout()
+
+    def _kernel_layout(self) -> np.ndarray:
+        """Returns ``_mujoco_native.period``'s layout (its L_* order, int64).
+
+        The addresses of this MjModel, this MjData and of the arrays it reads in that MjData's
+        memory, which the Simulation keeps for its life (it cannot be copied: MjSpec does not
+        pickle, so no copy can carry these addresses to another MjData).
+        """
+        m = self.model
         d = self.data
         if len(d.ctrl) != 4 or len(d.qvel) < self._root_v + 6:
             raise AssertionError("the plant has four motors and a free root joint")
         warnings = d.warning.number
-        # _mujoco_native.period's layout (its L_* order): the addresses of this MjModel, this
-        # MjData and of the arrays it reads in that MjData's memory, which the Simulation keeps
-        self._layout = np.array(
+        return np.array(
             [
                 m._address,
                 d._address,
