@@ -24,6 +24,11 @@ from ssmr_mj.robot.params import SIGMA, WHEELS, RobotParams
 from ssmr_mj.robot.scene import PhysicsOptions, build_spec, compile_spec
 from ssmr_mj.terrain import TerrainParams, ground_height, make_terrain
 
+try:  # built by `pip install` when a C compiler is there (setup.py); else the Python loop
+    from ssmr_mj.plants import _mujoco_native
+except ImportError:  # pragma: no cover - a machine without a compiler
+    _mujoco_native = None
+
 STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
 """The state that makes a rerun bit-identical (time, qpos, qvel, act, ctrl, applied forces)."""
 
@@ -54,7 +59,7 @@ def _route_mujoco_warning(text: str) -> None:
 mujoco.set_mju_user_warning(_route_mujoco_warning)
 
 
-def _bind_kernel() -> object | None:
+def _bind_kernel(kernel: object | None) -> object | None:
     """Returns the compiled control period bound to the loaded libmujoco, or None.
 
     ``_mujoco_native.c`` calls ``mj_step`` through its address: ctypes opens the library file
@@ -62,9 +67,7 @@ def _bind_kernel() -> object | None:
     loaded. The warning handler set above is read back through it to prove that; where it is
     not (or no compiler built the kernel), the Python loop of ``Simulation.step`` runs.
     """
-    try:
-        from ssmr_mj.plants import _mujoco_native as kernel
-    except ImportError:  # pragma: no cover - a machine without a compiler
+    if kernel is None:  # pragma: no cover - a machine without a compiler
         return None
     files = sorted(Path(mujoco.__file__).parent.glob("libmujoco.so.*"))
     if len(files) != 1:  # pragma: no cover - another platform's wheel
@@ -82,7 +85,7 @@ def _bind_kernel() -> object | None:
     return kernel
 
 
-native = _bind_kernel()
+native = _bind_kernel(_mujoco_native)
 
 
 def _resolve_terrain(terrain: object | None) -> object:
