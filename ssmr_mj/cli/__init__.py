@@ -99,6 +99,13 @@ def main(argv: list[str] | None = None) -> int:
             # docs/performance.md). Only for the process itself (argv None): a caller's
             # process may render later.
             os.environ.setdefault("MUJOCO_GL", "disable")
+            # OpenBLAS's worker threads spin for 2**28 cycles after they start before they
+            # sleep: 50-60 ms of CPU of every run process here, whose BLAS calls are all too
+            # small to be threaded. The shortest spin (2**4) keeps the thread count, so a
+            # call large enough to be threaded (a spline of 1000 waypoints) is split as
+            # before and gives the same bits; OPENBLAS_NUM_THREADS=1 would change those
+            # (docs/performance.md, "Fourth round").
+            os.environ.setdefault("OPENBLAS_THREAD_TIMEOUT", "4")
         elif chosen_command(argv) == "replay" and not {"--verify", "--video"} & set(argv):
             # Metrics and plots do no linear algebra large enough for OpenBLAS to thread
             # (every norm there is along an axis: no BLAS call), and starting its threads

@@ -43,7 +43,7 @@ import numpy as np
 
 from ssmr_mj.errors import ConfigError
 from ssmr_mj.faults import EventPlant
-from ssmr_mj.log.mcap import LogLevel, RunLogger, run_metadata, yaw_quat_wxyz
+from ssmr_mj.log.mcap import LogLevel, RunLogger, jsonsafe, run_metadata, yaw_quat_wxyz
 from ssmr_mj.log.mcap import encoding as _enc
 from ssmr_mj.log.mcap import schemas as _schemas
 from ssmr_mj.log.mcap.files import reserve_unique
@@ -165,6 +165,22 @@ class RunLog(RunLogger):
         """
         self._put(self._ids[topic], topic, t_ns, data, nonfinite)
 
+    def log_period(
+        self, t_ns: int, messages: Sequence[tuple[int, str, bytes, int]], nonfinite: int
+    ) -> None:
+        """Logs a control period's encoded messages, in order, all at ``t_ns``.
+
+        Args:
+            t_ns: simulation time, ns.
+            messages: (channel id (:meth:`channel_id`), topic, JSON, non-finite count) each.
+            nonfinite: the sum of their non-finite counts.
+        """
+        self._put_period(t_ns, messages, nonfinite)
+
+    def channel_id(self, topic: str) -> int:
+        """Returns the channel id of a registered topic (for :meth:`log_period`)."""
+        return self._ids[topic]
+
 
 # --------------------------------------------------------------------------------------------
 # encoders of the per-period messages
@@ -193,9 +209,14 @@ class TransformsEncoder:
         self.buffer = np.zeros((len(self.frames), 7))
         """(n, 7) rows: x, y, z (m), qx, qy, qz, qw: fill, then :meth:`encode`."""
 
+        self.texts: list[bytes] = []
+        """The number texts of the last :meth:`encode`, row by row (``/pose`` reuses row 0)."""
+
     def encode(self, t_ns: int) -> tuple[bytes, int]:
         """Encodes the rows of :attr:`buffer` at ``t_ns``; returns (JSON, non-finite count)."""
-        data, bad = self._template.fill(self.buffer.ravel())
+        texts, bad = _enc.number_texts(self.buffer.ravel())
+        data = self._template.fill_texts(texts)
+        self.texts = texts
         stamp = b'{"sec":%d,"nsec":%d}' % divmod(t_ns, 1_000_000_000)
         return data.replace(b"\x00", stamp), bad
 
@@ -288,6 +309,8 @@ class _MujocoFrames:
         body_quat = np.array([m.body(b).quat for b in bodies])
         self.body_quat = None if np.all(body_quat == [1.0, 0.0, 0.0, 0.0]) else body_quat
         self.encoder.buffer[1:, 0:3] = [m.body(b).pos for b in bodies]
+        r = self.root
+        self._root_take = np.array([r, r + 1, r + 2, r + 4, r + 5, r + 6, r + 3])
 
     def root_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Returns the chassis position (3,) m and quaternion (4,) w, x, y, z."""
@@ -297,14 +320,12 @@ class _MujocoFrames:
     def encode(self, t_ns: int, obs: Observation) -> tuple[bytes, int]:
         """Returns the FrameTransforms message at the current state."""
         buf = self.encoder.buffer
-        pos, quat = self.root_pose()
-        buf[0, 0:3] = pos
-        buf[0, 3:6] = quat[1:4]
-        buf[0, 6] = quat[0]
-        half = 0.5 * self.qpos[self.adr]
+        np.take(self.qpos, self._root_take, out=buf[0])  # x, y, z, then qx, qy, qz, qw
+        half = np.take(self.qpos, self.adr)
+        half *= 0.5
         s = np.sin(half)
         if self.body_quat is None:
-            buf[1:, 3:6] = self.axis * s[:, None]
+            np.multiply(self.axis, s[:, None], out=buf[1:, 3:6])
             buf[1:, 6] = np.cos(half)
         else:
             joint = np.column_stack((np.cos(half), self.axis * s[:, None]))
@@ -458,6 +479,24 @@ def run_settings(
     }
 
 
+_last_grid: list[tuple[Any, tuple[np.ndarray, np.ndarray, np.ndarray]]] = []
+
+
+def _height_grid(terrain: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``height_grid(terrain)``, read-only, computed once for the last terrain seen.
+
+    A logged run needs it twice (``terrain_heights.npz`` and ``/terrain``), 5-6 ms each on
+    ISO C; ``TerrainParams`` is frozen, so the same object has the same grid.
+    """
+    if _last_grid and _last_grid[0][0] is terrain:
+        return _last_grid[0][1]
+    grid = height_grid(terrain)
+    for array in grid:
+        array.setflags(write=False)
+    _last_grid[:] = [(terrain, grid)]
+    return grid
+
+
 def _model_attachments(sim: Any) -> dict[str, bytes | str]:
     import mujoco
 
@@ -470,7 +509,7 @@ def _model_attachments(sim: Any) -> dict[str, bytes | str]:
     if sim.terrain.kind != "flat":
         import io
 
-        xs, ys, z = height_grid(sim.terrain)
+        xs, ys, z = _height_grid(sim.terrain)
         blob = io.BytesIO()
         # Stored, not deflated: 0.3 ms against 11-12 ms for a file 5% larger (the MCAP
         # attachment is not compressed either way); np.load reads both alike.
@@ -501,6 +540,20 @@ def default_log_path(
 # --------------------------------------------------------------------------------------------
 _TWO_PI = 2.0 * math.pi
 _F8LE = np.dtype("<f8")
+_REPLAY_HEAD = b'{"f64le_base64":"'
+_REPLAY_TAIL = b'"}'
+_WORLD_POSE = _enc.pose_template("world")
+_STATE_SPEC: int | None = None
+
+
+def _state_message(state: np.ndarray) -> tuple[bytes, int]:
+    """The ``/state`` message of ``RunLogger.log_state`` (spec ``mjSTATE_INTEGRATION``)."""
+    global _STATE_SPEC
+    if _STATE_SPEC is None:
+        import mujoco
+
+        _STATE_SPEC = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+    return jsonsafe.dumps({"spec": _STATE_SPEC, "state": _enc.as_floats(state)})
 
 
 class RunRecorder:
@@ -547,7 +600,22 @@ class RunRecorder:
             [(n, k) for n, k, _ in _schemas.COMMAND_FIELDS], exact=True
         )
         self._tracking = _enc.FlatEncoder([(n, 0) for n, _ in TRACKING_NAMES])
+        self._wheels = _enc.FlatEncoder([(n, k) for n, k, _ in _schemas.WHEEL_FIELDS])
+        self._body = _enc.FlatEncoder([(n, k) for n, k, _ in _schemas.BODY_FIELDS])
         self._internals = _LazyFlat()
+        channel = log.channel_id
+        self._id_state, self._id_replay, self._id_command = (
+            channel("/state"),
+            channel("/replay"),
+            channel("/command"),
+        )
+        self._id_tf, self._id_wheels, self._id_body = (
+            channel("/tf"),
+            channel("/wheels"),
+            channel("/body"),
+        )
+        self._id_pose, self._id_reference = channel("/pose"), channel("/reference_pose")
+        self._id_controller, self._id_tracking = channel("/controller"), channel("/tracking")
         self._log_static(duration_s)
 
     def _log_static(self, duration_s: float) -> None:
@@ -564,7 +632,7 @@ class RunRecorder:
                 (x0, x1), (y0, y1) = terrain.x_range_m, terrain.y_range_m
                 xs, ys, heights = np.array([x0, x1]), np.array([y0, y1]), np.zeros((2, 2))
             else:
-                xs, ys, heights = height_grid(terrain)
+                xs, ys, heights = _height_grid(terrain)
         else:  # a planar plant drives on flat ground: draw it under the path, 1 m around
             margin = PLANAR_GROUND_MARGIN_M
             lo, hi = path.min(axis=0) - margin, path.max(axis=0) + margin
@@ -596,46 +664,79 @@ class RunRecorder:
 
         ``/replay`` is the runner's own record row (bit for bit) and the reference is the
         runner's sample: nothing is sampled or filled twice. The controller's internals are
-        asked for only in the periods the plotting channels are logged.
+        asked for only in the periods the plotting channels are logged. The period's messages
+        go to the log in one call (``RunLog.log_period``), in the order of the module table.
         """
-        log = self.log
         k = self.steps
         self.steps = k + 1
         t_ns = round(period.t_s * 1e9)
-        put = log.log_encoded
+        messages = []
+        bad = 0
         if self._get_state is not None and k % self.state_every == 0:
-            log.log_state(t_ns, self._get_state())
+            data, n = _state_message(self._get_state())
+            messages.append((self._id_state, "/state", data, n))
+            bad += n
         row = period.row if period.row.dtype == _F8LE else period.row.astype(_F8LE)
         # b2a_base64 is what base64.b64encode calls, without its wrapper (every period)
-        put("/replay", t_ns, b'{"f64le_base64":"' + b2a_base64(row.data, newline=False) + b'"}')
+        replay = _REPLAY_HEAD + b2a_base64(row.data, newline=False) + _REPLAY_TAIL
+        messages.append((self._id_replay, "/replay", replay, 0))
         plot = k % self.plot_every == 0
         if plot or not math.isfinite(sum(period.command.tolist())):
             # a plotting copy (the exact command of every period is /replay's), and every
             # non-finite command, so that its warning event is never thinned away
-            put("/command", t_ns, *self._command.encode((period.command,)))
+            data, n = self._command.encode((period.command,))
+            messages.append((self._id_command, "/command", data, n))
+            bad += n
         if not plot:
+            self.log.log_period(t_ns, messages, bad)
             return
         obs = period.obs
         p, v, a = period.reference
-        put("/tf", t_ns, *self._frames.encode(t_ns, obs))
-        log.log_observation(t_ns, obs)
-        if self.kind == "mujoco":
-            pos, quat = self._frames.root_pose()  # type: ignore[call-arg]
-        else:
-            pos, quat = self._frames.root_pose(obs)  # type: ignore[call-arg]
-        log.log_pose(t_ns, pos, quat)
+        frames = self._frames
+        data, n = frames.encode(t_ns, obs)
+        messages.append((self._id_tf, "/tf", data, n))
+        bad += n
+        data, n = self._wheels.encode(
+            (
+                obs.wheel_angle_rad,
+                obs.wheel_speed_radps,
+                obs.motor_angle_rad,
+                obs.motor_speed_radps,
+                obs.suspension_deflection_m,
+                obs.wheel_normal_load_n,
+                obs.motor_torque_nm,
+            )
+        )
+        messages.append((self._id_wheels, "/wheels", data, n))
+        bad += n
+        data, n = self._body.encode(
+            (obs.pose, obs.body_velocity, obs.imu_gyro_radps, obs.imu_accel_mps2)
+        )
+        messages.append((self._id_body, "/body", data, n))
+        bad += n
+        # /pose is the chassis row of /tf (x, y, z, qx, qy, qz, qw): its very number texts
+        sec, nsec = divmod(t_ns, 1_000_000_000)
+        texts = frames.encoder.texts
+        root = [b"%d" % sec, b"%d" % nsec, *texts[:7]]
+        n = 0 if not bad else root.count(b"null")
+        messages.append((self._id_pose, "/pose", _WORLD_POSE.fill_texts(root), n))
+        bad += n
         vx, vy = float(v[0]), float(v[1])
         ref_yaw = math.atan2(vy, vx)
-        log.log_pose(
-            t_ns, (float(p[0]), float(p[1]), float(pos[2])), yaw_quat_wxyz(ref_yaw), reference=True
+        z = float(frames.encoder.buffer[0, 2])
+        data, n = _enc.encode_pose_in_frame(
+            t_ns, "world", (float(p[0]), float(p[1]), z), yaw_quat_wxyz(ref_yaw)
         )
+        messages.append((self._id_reference, "/reference_pose", data, n))
+        bad += n
         internals = period.internals()
         encoded = self._internals.encode(internals)
-        if encoded is None:
-            log.log_controller(t_ns, internals)
-        else:
-            put("/controller", t_ns, *encoded)
-        put("/tracking", t_ns, *self._tracking.encode(self._errors(obs, p, v, a, ref_yaw)))
+        data, n = jsonsafe.dumps(internals) if encoded is None else encoded
+        messages.append((self._id_controller, "/controller", data, n))
+        bad += n
+        data, n = self._tracking.encode(self._errors(obs, p, v, a, ref_yaw))
+        messages.append((self._id_tracking, "/tracking", data, n))
+        self.log.log_period(t_ns, messages, bad + n)
 
     def _errors(
         self, obs: Observation, p: np.ndarray, v: np.ndarray, a: np.ndarray, ref_yaw: float

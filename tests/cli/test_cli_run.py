@@ -119,3 +119,21 @@ def test_plugin_shows_up_in_controllers_and_runs(tmp_path, monkeypatch, capsys):
     )
     assert rc == 0
     assert json.loads(capsys.readouterr().out)["controller"] == "hold_still"
+
+
+def test_a_run_process_shortens_openblas_thread_spin_and_keeps_its_threads(monkeypatch):
+    """``ssmr run`` sets OPENBLAS_THREAD_TIMEOUT (not the thread count) for its own process."""
+    import os
+
+    saved = dict(os.environ)  # main() sets MUJOCO_GL too: put everything back
+    try:
+        os.environ.pop("OPENBLAS_THREAD_TIMEOUT", None)
+        os.environ.pop("OPENBLAS_NUM_THREADS", None)
+        monkeypatch.setattr("sys.argv", ["ssmr", "run", "--help"])
+        with pytest.raises(SystemExit):
+            cli.main()
+        assert os.environ["OPENBLAS_THREAD_TIMEOUT"] == "4"
+        assert "OPENBLAS_NUM_THREADS" not in os.environ
+    finally:
+        os.environ.clear()
+        os.environ.update(saved)

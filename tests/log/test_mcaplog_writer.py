@@ -20,7 +20,7 @@ from ssmr_mj.log.mcap import (
     yaw_quat_wxyz,
 )
 from ssmr_mj.log.mcap.encoding import FlatEncoder
-from ssmr_mj.log.mcap.scene import terrain_update
+from ssmr_mj.log.mcap.scene import terrain_update, terrain_update_json
 from ssmr_mj.log.mcap.writer import ENVIRONMENT_KEYS
 
 METADATA = run_metadata(seed=3, controller="pid", gains={"kp": 1.5, "kd": 0.1}, plant="mujoco")
@@ -213,3 +213,24 @@ def test_terrain_decimation_is_np_unique_of_the_stride_and_the_last(n, stride):
     got = decimation_indices(n, stride)
     expected = np.unique(np.r_[np.arange(0, n, stride), n - 1])  # the old code (numpy.ma)
     assert got.dtype == expected.dtype and np.array_equal(got, expected)
+
+
+def test_the_encoded_terrain_is_the_bytes_of_the_scene_update():
+    """``terrain_update_json`` writes what ``jsonsafe.dumps(terrain_update(...))`` writes."""
+    from ssmr_mj.log.mcap import jsonsafe
+
+    rng = np.random.default_rng(7)
+    z = rng.standard_normal((23, 31)) * 10.0 ** rng.integers(-9, 3, (23, 31))
+    z[3, 4], z[7, 0], z[0, 5] = np.nan, np.inf, -0.0
+    xs, ys = np.linspace(-1.5, 2.0, 31), np.cumsum(rng.uniform(0.01, 0.2, 23))
+    for grid in ((xs, ys, z), ([0.0, 1.0], [0.0, 1.0], np.zeros((2, 2)))):
+        for max_points in (4, 50, 100_000):
+            for frame in ("world", 'odd "\x00points\x00" frame'):
+                update, stride = terrain_update(
+                    123_456_789_012, *grid, max_points=max_points, frame_id=frame
+                )
+                data, bad = jsonsafe.dumps(update)
+                got = terrain_update_json(
+                    123_456_789_012, *grid, max_points=max_points, frame_id=frame
+                )
+                assert got == (data, bad, stride)

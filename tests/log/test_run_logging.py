@@ -199,6 +199,14 @@ def test_a_diverged_run_says_when_and_writes_only_valid_json(tmp_path):
     assert np.isnan(log.series("/command", "motor_torque_cmd_nm")[-1, 0])
     events = [m["message"] for _, m in log.messages("/events")]
     assert any("non-finite values on /command" in e for e in events)
+    # A period's messages go to the file in one call; the warning still comes just before
+    # the first message holding a non-finite number, on every topic (file order).
+    with open(path, "rb") as f:
+        order = [(c.topic, m) for _, c, m in make_reader(f).iter_messages(log_time_order=False)]
+    for topic in ("/command", "/controller"):
+        first = next(i for i, (t, m) in enumerate(order) if t == topic and b"null" in m.data)
+        warning = json.loads(order[first - 1][1].data)["message"]
+        assert order[first - 1][0] == "/events" and f"non-finite values on {topic}" in warning
 
 
 def test_ctrl_c_closes_the_log_as_interrupted(tmp_path):

@@ -159,6 +159,16 @@ class NumberTemplate:
             raise ValueError(f"expected {self.count} numbers, got {len(texts)}")
         return self._template % tuple(texts), bad
 
+    def fill_texts(self, texts: Sequence[bytes]) -> bytes:
+        """Returns the message with ready number texts (JSON numbers or ``null``) in its slots.
+
+        Raises:
+            ValueError: not :attr:`count` texts.
+        """
+        if len(texts) != self.count:
+            raise ValueError(f"expected {self.count} numbers, got {len(texts)}")
+        return self._template % tuple(texts)
+
 
 def _stamp(t_ns: int) -> tuple[int, int]:
     return divmod(int(t_ns), _NS_PER_S)
@@ -202,6 +212,12 @@ def encode_frame_transforms(
         ]
     }
     return jsonsafe.dumps(message)
+
+
+@lru_cache(maxsize=64)
+def pose_template(frame_id: str) -> NumberTemplate:
+    """The ``foxglove.PoseInFrame`` template of ``frame_id``: sec, nsec, x, y, z, qx, qy, qz, qw."""
+    return _pose_template(frame_id)
 
 
 @lru_cache(maxsize=64)

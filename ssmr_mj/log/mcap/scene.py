@@ -7,10 +7,12 @@ cylinders, triangle lists) are what ``ssmr_mj.log.robot_scene`` builds the robot
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
+import orjson
 
+from ssmr_mj.log.mcap import jsonsafe
 from ssmr_mj.log.mcap.encoding import timestamp
 
 TERRAIN_MAX_POINTS = 16_384
@@ -20,6 +22,11 @@ _IDENTITY_POSE = {
     "position": {"x": 0.0, "y": 0.0, "z": 0.0},
     "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
 }
+_TERRAIN_COLOR = {"r": 0.6, "g": 0.6, "b": 0.5, "a": 1.0}
+# Placeholders terrain_update_json puts where its pre-encoded lists go (no id holds them).
+_SLOT_POINTS = "\x00points\x00"
+_SLOT_COLORS = "\x00colors\x00"
+_SLOT_INDICES = "\x00indices\x00"
 _LOW = np.array([0.30, 0.36, 0.30])  # colour of the lowest terrain, r g b
 _HIGH = np.array([0.85, 0.80, 0.65])  # colour of the highest terrain
 
@@ -182,6 +189,100 @@ def terrain_update(
     Raises:
         ValueError: the shapes do not match or the grid is smaller than 2 x 2.
     """
+    mesh = _terrain_mesh(xs, ys, z, max_points)
+    points = [
+        {"x": x, "y": y, "z": h}
+        for x, y, h in zip(mesh.x.tolist(), mesh.y.tolist(), mesh.z.tolist(), strict=True)
+    ]
+    colors = [{"r": r, "g": g, "b": b, "a": 1.0} for r, g, b in mesh.rgb.tolist()]
+    triangles = {
+        "pose": _IDENTITY_POSE,
+        "points": points,
+        "color": dict(_TERRAIN_COLOR),
+        "colors": colors,
+        "indices": mesh.indices.tolist(),
+    }
+    update = {
+        "deletions": [],
+        "entities": [entity(t_ns, entity_id, frame_id, triangles=[triangles])],
+    }
+    return update, mesh.stride
+
+
+def terrain_update_json(
+    t_ns: int,
+    xs: np.ndarray,
+    ys: np.ndarray,
+    z: np.ndarray,
+    *,
+    max_points: int = TERRAIN_MAX_POINTS,
+    frame_id: str = "world",
+    entity_id: str = "terrain",
+) -> tuple[bytes, int, int]:
+    """:func:`terrain_update` encoded: the bytes ``jsonsafe.dumps`` writes for it, faster.
+
+    The vertices and colours are written through one orjson call over their numbers and one
+    bytes template (``{"x":%b,"y":%b,"z":%b}`` per vertex) instead of 33,000 dicts: 3-4 ms
+    against 25-30 ms for the ISO C mesh. orjson writes a float64 array's numbers as it writes
+    the same Python floats (the shortest round-trip text, ``null`` for a non-finite one).
+
+    Returns:
+        (the JSON message, how many non-finite heights were written as ``null``, the stride).
+
+    Raises:
+        ValueError: as :func:`terrain_update`.
+    """
+    mesh = _terrain_mesh(xs, ys, z, max_points)
+    n = mesh.x.size
+    xyz = orjson.dumps(
+        np.column_stack((mesh.x, mesh.y, mesh.z)).ravel(), option=orjson.OPT_SERIALIZE_NUMPY
+    )
+    rgb = orjson.dumps(mesh.rgb.ravel(), option=orjson.OPT_SERIALIZE_NUMPY)
+    points = b",".join([b'{"x":%b,"y":%b,"z":%b}'] * n) % tuple(xyz[1:-1].split(b","))
+    colors = b",".join([b'{"r":%b,"g":%b,"b":%b,"a":1.0}'] * n) % tuple(rgb[1:-1].split(b","))
+    triangles = {
+        "pose": _IDENTITY_POSE,
+        "points": _SLOT_POINTS,
+        "color": _TERRAIN_COLOR,
+        "colors": _SLOT_COLORS,
+        "indices": _SLOT_INDICES,
+    }
+    update = {
+        "deletions": [],
+        "entities": [entity(t_ns, entity_id, frame_id, triangles=[triangles])],
+    }
+    skeleton = jsonsafe.dumps(update)[0]
+    slots = (_SLOT_POINTS, _SLOT_COLORS, _SLOT_INDICES)
+    if any(skeleton.count(orjson.dumps(slot)) != 1 for slot in slots):  # an id holding one
+        update, stride = terrain_update(
+            t_ns, xs, ys, z, max_points=max_points, frame_id=frame_id, entity_id=entity_id
+        )
+        data, bad = jsonsafe.dumps(update)
+        return data, bad, stride
+    parts: list[bytes | str] = []
+    for slot in slots:
+        before, _, skeleton = skeleton.partition(orjson.dumps(slot))
+        parts += (before, slot)
+    texts = {
+        _SLOT_POINTS: (b"[", points, b"]"),
+        _SLOT_COLORS: (b"[", colors, b"]"),
+        _SLOT_INDICES: (orjson.dumps(mesh.indices, option=orjson.OPT_SERIALIZE_NUMPY),),
+    }
+    pieces = [piece for part in parts for piece in (texts[part] if type(part) is str else (part,))]
+    return b"".join([*pieces, skeleton]), xyz.count(b"null"), mesh.stride
+
+
+class _TerrainMesh(NamedTuple):
+    x: np.ndarray  # (n,) vertex x, m
+    y: np.ndarray  # (n,) vertex y, m
+    z: np.ndarray  # (n,) vertex height, m
+    rgb: np.ndarray  # (n, 3) vertex colours, rounded to 4 decimals
+    indices: np.ndarray  # (6 (rows - 1) (cols - 1),) int64 triangle corners
+    stride: int
+
+
+def _terrain_mesh(xs: Any, ys: Any, z: Any, max_points: int) -> _TerrainMesh:
+    """The decimated grid of :func:`terrain_update`: vertices, colours, triangles."""
     xs = np.asarray(xs, dtype=float)
     ys = np.asarray(ys, dtype=float)
     z = np.asarray(z, dtype=float)
@@ -197,35 +298,17 @@ def terrain_update(
     gx, gy = np.meshgrid(xs[ix], ys[iy])
     gz = z[np.ix_(iy, ix)]
     nx = ix.size
-    points = [
-        {"x": x, "y": y, "z": h}
-        for x, y, h in zip(
-            gx.ravel().tolist(), gy.ravel().tolist(), gz.ravel().tolist(), strict=True
-        )
-    ]
     finite = gz[np.isfinite(gz)]
     low, high = (finite.min(), finite.max()) if finite.size else (0.0, 0.0)
     level = np.clip((gz.ravel() - low) / (high - low), 0.0, 1.0) if high > low else gz.ravel() * 0
     level = np.nan_to_num(level)
     rgb = _LOW + level[:, None] * (_HIGH - _LOW)
-    colors = [{"r": r, "g": g, "b": b, "a": 1.0} for r, g, b in rgb.round(4).tolist()]
     # Two counter-clockwise triangles per cell: (i, i+1, i+nx) and (i+1, i+nx+1, i+nx).
     corner = (np.arange(iy.size - 1)[:, None] * nx + np.arange(nx - 1)[None, :]).ravel()
     quads = np.stack(
         [corner, corner + 1, corner + nx, corner + 1, corner + nx + 1, corner + nx], axis=1
     )
-    triangles = {
-        "pose": _IDENTITY_POSE,
-        "points": points,
-        "color": {"r": 0.6, "g": 0.6, "b": 0.5, "a": 1.0},
-        "colors": colors,
-        "indices": quads.ravel().tolist(),
-    }
-    update = {
-        "deletions": [],
-        "entities": [entity(t_ns, entity_id, frame_id, triangles=[triangles])],
-    }
-    return update, stride
+    return _TerrainMesh(gx.ravel(), gy.ravel(), gz.ravel(), rgb.round(4), quads.ravel(), stride)
 
 
 def path_update(

@@ -429,6 +429,34 @@ class RunLogger:
         for sink in self._sinks:  # last: a Ctrl-C in a pacing sink leaves the file's books right
             sink.write(topic, t_ns, data)
 
+    def _put_period(
+        self, t_ns: int, messages: Sequence[tuple[int, str, bytes, int]], nonfinite: int
+    ) -> None:
+        """``_put`` of each (channel id, topic, data, non-finite count), all at ``t_ns``.
+
+        The same records in the same order as one ``_put`` each; the books (count, last
+        time, flush timer) are kept once for all of them, and the sinks get them after the
+        file. If any holds a non-finite value (``nonfinite``: their sum), each takes ``_put``,
+        so the warning event comes just before its message everywhere.
+        """
+        if self._closed:
+            raise LogFileError(f"{self.path}: the log is closed (message on {messages[0][1]})")
+        if nonfinite:
+            for channel_id, topic, data, bad in messages:
+                self._put(channel_id, topic, t_ns, data, bad)
+            return
+        add = self._add_message
+        for channel_id, _, data, _ in messages:
+            add(channel_id, t_ns, data, t_ns)
+        self.message_count += len(messages)
+        if t_ns > self._last_ns:
+            self._last_ns = t_ns
+        if time.monotonic() >= self._next_flush:
+            self.flush()
+        for sink in self._sinks:
+            for _, topic, data, _ in messages:
+                sink.write(topic, t_ns, data)
+
     def _note_nonfinite(self, topic: str, t_ns: int, count: int) -> None:
         first = topic not in self.nonfinite_counts
         self.nonfinite_counts[topic] = self.nonfinite_counts.get(topic, 0) + count
@@ -498,10 +526,9 @@ class RunLogger:
         Returns:
             The decimation stride (1: every sample kept).
         """
-        update, stride = scene.terrain_update(
+        data, bad, stride = scene.terrain_update_json(
             t_ns, xs, ys, z, max_points=max_points, frame_id=frame_id
         )
-        data, bad = jsonsafe.dumps(update)
         self._put(self._channel_ids["/terrain"], "/terrain", t_ns, data, bad)
         return stride
 
