@@ -26,6 +26,11 @@ from ssmr_mj.controllers.tyre import TWO_OVER_PI
 from ssmr_mj.errors import ConfigError
 from ssmr_mj.robot.params import CHI
 
+try:  # the prediction compiled (controllers/_allocation_native.c), where it could be built
+    from ssmr_mj.controllers import _allocation_native as native
+except ImportError:  # pragma: no cover - no compiler at install time: the Python loop runs
+    native = None
+
 
 @dataclass(frozen=True)
 class ModelTrustSettings:
@@ -82,8 +87,17 @@ class TyreModelTrust:
         self._k_s = slip_speed_constant_spm
         self._g0 = TWO_OVER_PI * slip_speed_constant_spm  # G(0)
         self._chi_half_l = tuple(CHI[i] * half_wheelbase_m for i in range(4))  # x_i
+        # (floats: what Python's mixed arithmetic makes of them)
+        self._native_consts = tuple(
+            float(v) for v in (slip_speed_constant_spm, self._g0, mass_kg, *self._chi_half_l)
+        )
         self._ts = control_period_s
         self._gain = control_period_s / (settings.window_s + control_period_s)
+        # update's settings, read once (the settings are frozen)
+        self._enabled = settings.enabled
+        self._floor = settings.floor_mps2
+        self._r_off = settings.distrust_ratio
+        self._r_span = settings.distrust_ratio - settings.trust_ratio
         self.reset()
 
     def reset(self) -> None:
@@ -116,6 +130,14 @@ class TyreModelTrust:
             friction: f_k the controller assumes.
             loads_n: Nhat_i (4,), N.
         """
+        if native is not None:
+            # the loop below, compiled (the same numbers, bit for bit:
+            # tests/plants/test_native_kernels.py); None: the case is the loop's
+            out = native.lateral_accel(
+                slip_x_mps, v_y, v_x, omega, friction, loads_n, self._native_consts
+            )
+            if out is not None:
+                return out
         # normalized_force(s_x, s_y, k_s)[1] inlined, operation for operation (the same
         # numbers; tests/controllers/test_model_trust.py checks it against the function)
         k_s, g0 = self._k_s, self._g0
@@ -135,8 +157,7 @@ class TyreModelTrust:
             v_y: this period's measured lateral speed, m/s.
             predicted_mps2: the model's lateral acceleration for the coming period, m/s^2.
         """
-        st = self.settings
-        if not st.enabled:
+        if not self._enabled:
             return 0.0
         if self._prev_v_y is not None:
             measured = (v_y - self._prev_v_y) / self._ts
@@ -146,7 +167,7 @@ class TyreModelTrust:
                 self._meas_ms += g * (measured * measured - self._meas_ms)
                 self._resid_ms += g * (residual * residual - self._resid_ms)
         self._prev_v_y, self._predicted = v_y, predicted_mps2
-        self.ratio = math.sqrt(self._resid_ms) / max(math.sqrt(self._meas_ms), st.floor_mps2)
-        w = (st.distrust_ratio - self.ratio) / (st.distrust_ratio - st.trust_ratio)
-        self.weight = min(max(w, 0.0), 1.0)
-        return self.weight
+        self.ratio = ratio = math.sqrt(self._resid_ms) / max(math.sqrt(self._meas_ms), self._floor)
+        w = (self._r_off - ratio) / self._r_span
+        self.weight = w = min(max(w, 0.0), 1.0)
+        return w

@@ -21,10 +21,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ssmr_mj.controllers import allocation, belt_arc, tyre
+from ssmr_mj.controllers import allocation, belt_arc, chassis_arc, model_trust, tyre
 from ssmr_mj.controllers.allocation import AllocationSettings, ControlAllocation
 from ssmr_mj.controllers.belt_arc import BeltArc, BeltArcGains
+from ssmr_mj.controllers.chassis_arc import ChassisArc, ChassisArcGains
 from ssmr_mj.controllers.encoder_check import EncoderCheckSettings
+from ssmr_mj.controllers.model_trust import ModelTrustSettings, TyreModelTrust
 from ssmr_mj.plants import reference
 from ssmr_mj.plants.reference import ReferencePlant
 from ssmr_mj.robot.params import GRAVITY_MPS2, RobotParams
@@ -59,12 +61,15 @@ needs_kernels = pytest.mark.skipif(
 @contextlib.contextmanager
 def python_code():
     """Runs the block on the Python loops (the fallback of a machine without a compiler)."""
-    saved = reference.native, allocation.native, belt_arc.native
-    reference.native = allocation.native = belt_arc.native = None
+    modules = (reference, allocation, belt_arc, chassis_arc, model_trust)
+    saved = [m.native for m in modules]
+    for m in modules:
+        m.native = None
     try:
         yield
     finally:
-        reference.native, allocation.native, belt_arc.native = saved
+        for m, native in zip(modules, saved, strict=True):
+            m.native = native
 
 
 def _series_bytes(result, extra) -> dict[str, bytes]:
@@ -396,3 +401,137 @@ def test_the_belt_step_fails_like_the_python_loop_on_a_zero_speed_scale():
                 belt.step([1.0] * 4, [0.01] * 4, 0.5, 0.1, [0.0] * 4, [1.0] * 4, (0.1, 0.2))
         errors.append((str(error.value), belt.reference_speed_radps, belt.reference_angle_rad))
     assert errors[0] == errors[1]
+
+
+@needs_kernels
+@settings(max_examples=300, deadline=None)
+@given(
+    st.lists(
+        st.one_of(
+            st.floats(allow_nan=False, allow_infinity=False),
+            st.floats(-1e-3, 1e-3),
+            st.floats(min_value=1e300, max_value=1.7e308),
+            st.sampled_from([1e-16, 1.0, 1e16, -0.0, 5e-324, 2.0**-1074, 0.1, -0.1]),
+        ),
+        max_size=120,
+    )
+)
+def test_the_compiled_fsum_is_math_fsum(values):
+    # the encoder check's window sums: math.fsum's value, or None (math.fsum decides: its
+    # OverflowError where a partial overflows)
+    compiled = belt_arc.native.fsum(values)
+    try:
+        expected = math.fsum(values)
+    except OverflowError:
+        assert compiled is None
+        return
+    assert compiled is not None
+    assert np.float64(compiled).tobytes() == np.float64(expected).tobytes()
+
+
+@needs_kernels
+def test_the_compiled_fsum_leaves_special_values_to_math_fsum():
+    native = belt_arc.native
+    assert native.fsum([1e-16, 1.0, 1e16]) == math.fsum([1e-16, 1.0, 1e16]) == 1e16 + 2
+    assert native.fsum([0.1] * 10) == 1.0
+    assert native.fsum([]) == 0.0
+    for values in ([1.0, math.nan], [math.inf, 1.0], [1e308, 1e308], [1, 2.0], [0.0] * 1025):
+        assert native.fsum(values) is None, values
+
+
+def _chassis_state(arc: ChassisArc) -> bytes:
+    ad = arc.adaptation
+    values = (
+        *arc.error_m,
+        *arc.sliding_mps,
+        *arc.force_n,
+        arc.reference_yaw_rate_radps,
+        float(arc.error_bounded),
+        *ad.estimate,
+        *map(float, ad.projected),
+    )
+    return np.array(values).tobytes()
+
+
+@needs_kernels
+@pytest.mark.parametrize("max_error", [None, 0.02])
+def test_the_chassis_step_is_the_python_step(max_error):
+    # random call sequences (large errors: the bound acts; tiny and huge estimates: the
+    # projection acts), kernel and Python side by side, every output and state compared
+    rng = np.random.default_rng(11)
+    gains = ChassisArcGains(gamma=(5.0, 0.3, 1380.0, 0.0, 1380.0, 40.0))
+    pair = [
+        ChassisArc(gains, ROBOT, 0.3, 0.01, feedback_nspm=(400, 1200), max_error_m=max_error)
+        for _ in range(2)
+    ]
+    seen_bound = seen_projection = False
+    for k in range(400):
+        scale = (1e-3, 1.0, 50.0)[k % 3]
+        pose = rng.normal(size=3) * scale
+        velocity = (rng.normal(size=3) * scale).tolist()
+        ref = [rng.normal(size=2) * scale for _ in range(3)]
+        if k % 17 == 0:
+            velocity[k % 3] = math.nan
+        lateral = None if k % 4 == 0 else float(rng.normal() * 100)
+        flags = dict(
+            adapt=k % 5 != 0,
+            coupling_feedforward=k % 2 == 0,
+            lateral_force_n=lateral,
+            lateral_weight=float(rng.uniform()),
+        )
+        native = pair[0].step(pose, list(velocity), *ref, **flags)
+        with python_code():
+            python = pair[1].step(pose, list(velocity), *ref, **flags)
+        assert np.array(native).tobytes() == np.array(python).tobytes()
+        assert _chassis_state(pair[0]) == _chassis_state(pair[1]), k
+        seen_bound |= pair[0].error_bounded
+        seen_projection |= any(pair[0].adaptation.projected)
+        if k % 50 == 49:
+            for arc in pair:
+                arc.reset()
+    assert seen_projection and seen_bound == (max_error is not None)
+
+
+@needs_kernels
+def test_the_chassis_step_fails_like_the_python_step():
+    errors = []
+    for native in (True, False):
+        arc = ChassisArc(ChassisArcGains(yaw_friction_speed_scale_radps=0.0), ROBOT, 0.3, 0.01)
+        with contextlib.nullcontext() if native else python_code():
+            with pytest.raises(ZeroDivisionError) as error:
+                arc.step(np.zeros(3), [0.5, 0.0, 0.1], np.ones(2), np.ones(2), np.zeros(2))
+        errors.append((str(error.value), _chassis_state(arc)))
+    assert errors[0] == errors[1]
+    assert chassis_arc.native.chassis_step([0.0], [], [], [], [], (), None, 1, 1, None, 1.0) is None
+    arc = ChassisArc(ChassisArcGains(), ROBOT, 0.3, 0.01, max_error_m=0.02)
+    finite = ([0.0, 0.0, 0.0], [0.5, 0.0, 0.1], [0.3, 0.01], [1.0, 0.0], [0.0, 0.0])
+    args = (arc._native_consts, arc.adaptation, True, True, 10.0, 0.5)
+    assert chassis_arc.native.chassis_step(*finite, *args) is not None  # the kernel's case
+    # the bound acting, a NaN: the Python step's
+    assert chassis_arc.native.chassis_step(*finite[:2], [1.0, 1.0], *finite[3:], *args) is None
+    nan_speed = [0.5, math.nan, 0.1]
+    assert chassis_arc.native.chassis_step(finite[0], nan_speed, *finite[2:], *args) is None
+
+
+@needs_kernels
+def test_the_trust_prediction_is_the_python_loop():
+    trust = TyreModelTrust(ModelTrustSettings(), ROBOT.total_mass_kg, 0.2, 90.0, 0.01)
+    rng = np.random.default_rng(5)
+    compiled = 0
+    for k in range(2000):
+        scale = (1e-14, 1e-3, 1.0, 1e3, 1e160)[k % 5]
+        slips = (rng.normal(size=4) * scale).tolist()
+        v_y, v_x, omega = (rng.normal(size=3) * scale).tolist()
+        loads = rng.uniform(0, 100, size=4).tolist()
+        if k % 13 == 0:
+            slips[k % 4] = (math.nan, math.inf, -math.inf, 0.0)[k % 4]
+        if k % 7 == 0:
+            slips[k % 4] = 0.0
+            v_y, omega = 0.0, 0.0  # a = 0: the G(0) branch
+        args = (slips, v_y, v_x, omega, float(rng.uniform(0.1, 1.0)), loads)
+        native = trust.predicted_lateral_accel(*args)
+        with python_code():
+            python = trust.predicted_lateral_accel(*args)
+        assert np.float64(native).tobytes() == np.float64(python).tobytes(), (k, args)
+        compiled += model_trust.native.lateral_accel(*args, trust._native_consts) is not None
+    assert 1000 < compiled < 2000  # both paths taken
