@@ -48,6 +48,7 @@ from ssmr_mj.log.mcap import encoding as _enc
 from ssmr_mj.log.mcap import schemas as _schemas
 from ssmr_mj.log.mcap.files import reserve_unique
 from ssmr_mj.log.mcap.sink import MessageSink
+from ssmr_mj.log.mcap.writer import body_fields, wheel_fields
 from ssmr_mj.log.names import SETTINGS_ATTACHMENT
 from ssmr_mj.log.robot_scene import ROBOT_TOPIC, robot_scene_update
 from ssmr_mj.plants.base import InitialState, Plant
@@ -696,22 +697,10 @@ class RunRecorder:
         data, n = frames.encode(t_ns, obs)
         messages.append((self._id_tf, "/tf", data, n))
         bad += n
-        data, n = self._wheels.encode(
-            (
-                obs.wheel_angle_rad,
-                obs.wheel_speed_radps,
-                obs.motor_angle_rad,
-                obs.motor_speed_radps,
-                obs.suspension_deflection_m,
-                obs.wheel_normal_load_n,
-                obs.motor_torque_nm,
-            )
-        )
+        data, n = self._wheels.encode(wheel_fields(obs))
         messages.append((self._id_wheels, "/wheels", data, n))
         bad += n
-        data, n = self._body.encode(
-            (obs.pose, obs.body_velocity, obs.imu_gyro_radps, obs.imu_accel_mps2)
-        )
+        data, n = self._body.encode(body_fields(obs))
         messages.append((self._id_body, "/body", data, n))
         bad += n
         # /pose is the chassis row of /tf (x, y, z, qx, qy, qz, qw): its very number texts

@@ -202,6 +202,24 @@ def run_metadata(
     return out
 
 
+def wheel_fields(obs: Observation) -> tuple[Any, ...]:
+    """An observation's ``/wheels`` arrays, in the order of the channel's fields."""
+    return (
+        obs.wheel_angle_rad,
+        obs.wheel_speed_radps,
+        obs.motor_angle_rad,
+        obs.motor_speed_radps,
+        obs.suspension_deflection_m,
+        obs.wheel_normal_load_n,
+        obs.motor_torque_nm,
+    )
+
+
+def body_fields(obs: Observation) -> tuple[Any, ...]:
+    """An observation's ``/body`` arrays, in the order of the channel's fields."""
+    return (obs.pose, obs.body_velocity, obs.imu_gyro_radps, obs.imu_accel_mps2)
+
+
 class RunLogger:
     """Writes one run to an MCAP file; use it as a context manager.
 
@@ -584,21 +602,9 @@ class RunLogger:
             t_ns: simulation time, ns (normally ``to_ns(obs.t_s)``).
             obs: the plant's observation.
         """
-        data, bad = self._wheel_encoder.encode(
-            (
-                obs.wheel_angle_rad,
-                obs.wheel_speed_radps,
-                obs.motor_angle_rad,
-                obs.motor_speed_radps,
-                obs.suspension_deflection_m,
-                obs.wheel_normal_load_n,
-                obs.motor_torque_nm,
-            )
-        )
+        data, bad = self._wheel_encoder.encode(wheel_fields(obs))
         self._put(self._wheels, "/wheels", t_ns, data, bad)
-        data, bad = self._body_encoder.encode(
-            (obs.pose, obs.body_velocity, obs.imu_gyro_radps, obs.imu_accel_mps2)
-        )
+        data, bad = self._body_encoder.encode(body_fields(obs))
         self._put(self._body, "/body", t_ns, data, bad)
 
     def log_command(self, t_ns: int, motor_torque_cmd_nm: Any) -> None:
