@@ -34,6 +34,7 @@ from ssmr_mj.plants.reference import ReferencePlant
 from ssmr_mj.robot.params import GRAVITY_MPS2, RobotParams
 from ssmr_mj.run.registry import create_controller
 from ssmr_mj.run.runner import run_closed_loop
+from ssmr_mj.run.scenario_run import run_scenario
 from ssmr_mj.task.trajectories import make_trajectory
 
 ROBOT = RobotParams()
@@ -81,6 +82,23 @@ def _series_bytes(result, extra) -> dict[str, bytes]:
     out = {name: np.asarray(v).tobytes() for name, v in result.series.items()}
     out["tyre_force_n"] = np.array(extra).tobytes()
     return out
+
+
+def _same_run_on_kernels_and_python(scenario, **options) -> list:
+    """Runs a scenario on the kernels and on the Python loops; asserts the same series, bit
+    for bit, and the same events; returns the events."""
+
+    def run() -> tuple[dict[str, bytes], list]:
+        outcome = run_scenario(scenario, **options)
+        assert outcome.status == "completed", outcome.reason
+        return _series_bytes(outcome.result, []), outcome.events
+
+    native = run()
+    with python_code():
+        python = run()
+    assert [k for k in native[0] if native[0][k] != python[0][k]] == []
+    assert native[1] == python[1]
+    return native[1]
 
 
 def _reference_run(**plant_settings) -> dict[str, bytes]:
@@ -143,7 +161,6 @@ def test_a_mujoco_run_is_bit_identical_to_the_python_code(terrain):
 @needs_kernels
 def test_a_mujoco_fault_run_is_bit_identical_to_the_python_code():
     # every fault operation that changes the model or the applied wrench between periods
-    from ssmr_mj.run.scenario_run import run_scenario
     from ssmr_mj.scenario.core import scenario_from_dict
 
     events = [
@@ -157,17 +174,8 @@ def test_a_mujoco_fault_run_is_bit_identical_to_the_python_code():
     data = {"plant": "mujoco", "trajectory": {"kind": "s"}, "duration_s": 1.2}
     scenario = scenario_from_dict({**data, "terrain": {"preset": "iso-c"}, "events": events})
 
-    def run() -> tuple[dict[str, bytes], list]:
-        outcome = run_scenario(scenario)
-        assert outcome.status == "completed", outcome.reason
-        return _series_bytes(outcome.result, []), outcome.events
-
-    native = run()
-    with python_code():
-        python = run()
-    assert [k for k in native[0] if native[0][k] != python[0][k]] == []
-    assert native[1] == python[1]
-    assert len(native[1]) >= len(events)
+    events_logged = _same_run_on_kernels_and_python(scenario)
+    assert len(events_logged) >= len(events)
 
 
 def _mujoco_failure(prepare) -> tuple[str, str]:
@@ -353,23 +361,13 @@ def test_the_load_filter_is_the_python_filter(readings):
 def test_fault_runs_are_bit_identical_to_the_python_code(events):
     # the belt loop's held adaptation (a lost wheel) and its feed-forward-only wheels (bad
     # readings), with the notices they raise
-    from ssmr_mj.run.scenario_run import run_scenario
     from ssmr_mj.scenario.core import scenario_from_dict
 
     data = {"plant": "reference", "trajectory": {"kind": "s"}, "duration_s": 4.0}
     scenario = scenario_from_dict({**data, "events": events})
 
-    def run() -> tuple[dict[str, bytes], list]:
-        outcome = run_scenario(scenario, record_internals=True)
-        assert outcome.status == "completed", outcome.reason
-        return _series_bytes(outcome.result, []), outcome.events
-
-    native = run()
-    with python_code():
-        python = run()
-    assert [k for k in native[0] if native[0][k] != python[0][k]] == []
-    assert native[1] == python[1]
-    assert any("controller:" in message for _, message in native[1])  # a detection ran
+    events_logged = _same_run_on_kernels_and_python(scenario, record_internals=True)
+    assert any("controller:" in message for _, message in events_logged)  # a detection ran
 
 
 BELT_STATE = (
