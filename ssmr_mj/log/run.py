@@ -48,7 +48,7 @@ from ssmr_mj.log.mcap import encoding as _enc
 from ssmr_mj.log.mcap import schemas as _schemas
 from ssmr_mj.log.mcap.files import reserve_unique
 from ssmr_mj.log.mcap.sink import MessageSink
-from ssmr_mj.log.mcap.writer import body_fields, wheel_fields
+from ssmr_mj.log.mcap.writer import state_message
 from ssmr_mj.log.names import SETTINGS_ATTACHMENT
 from ssmr_mj.log.robot_scene import ROBOT_TOPIC, robot_scene_update
 from ssmr_mj.plants.base import InitialState, Plant
@@ -544,17 +544,6 @@ _F8LE = np.dtype("<f8")
 _REPLAY_HEAD = b'{"f64le_base64":"'
 _REPLAY_TAIL = b'"}'
 _WORLD_POSE = _enc.pose_template("world")
-_STATE_SPEC: int | None = None
-
-
-def _state_message(state: np.ndarray) -> tuple[bytes, int]:
-    """The ``/state`` message of ``RunLogger.log_state`` (spec ``mjSTATE_INTEGRATION``)."""
-    global _STATE_SPEC
-    if _STATE_SPEC is None:
-        import mujoco
-
-        _STATE_SPEC = int(mujoco.mjtState.mjSTATE_INTEGRATION)
-    return jsonsafe.dumps({"spec": _STATE_SPEC, "state": _enc.as_floats(state)})
 
 
 class RunRecorder:
@@ -601,8 +590,6 @@ class RunRecorder:
             [(n, k) for n, k, _ in _schemas.COMMAND_FIELDS], exact=True
         )
         self._tracking = _enc.FlatEncoder([(n, 0) for n, _ in TRACKING_NAMES])
-        self._wheels = _enc.FlatEncoder([(n, k) for n, k, _ in _schemas.WHEEL_FIELDS])
-        self._body = _enc.FlatEncoder([(n, k) for n, k, _ in _schemas.BODY_FIELDS])
         self._internals = _LazyFlat()
         channel = log.channel_id
         self._id_state, self._id_replay, self._id_command = (
@@ -610,11 +597,7 @@ class RunRecorder:
             channel("/replay"),
             channel("/command"),
         )
-        self._id_tf, self._id_wheels, self._id_body = (
-            channel("/tf"),
-            channel("/wheels"),
-            channel("/body"),
-        )
+        self._id_tf = channel("/tf")
         self._id_pose, self._id_reference = channel("/pose"), channel("/reference_pose")
         self._id_controller, self._id_tracking = channel("/controller"), channel("/tracking")
         self._log_static(duration_s)
@@ -674,7 +657,7 @@ class RunRecorder:
         messages = []
         bad = 0
         if self._get_state is not None and k % self.state_every == 0:
-            data, n = _state_message(self._get_state())
+            data, n = state_message(self._get_state())
             messages.append((self._id_state, "/state", data, n))
             bad += n
         row = period.row if period.row.dtype == _F8LE else period.row.astype(_F8LE)
@@ -697,12 +680,9 @@ class RunRecorder:
         data, n = frames.encode(t_ns, obs)
         messages.append((self._id_tf, "/tf", data, n))
         bad += n
-        data, n = self._wheels.encode(wheel_fields(obs))
-        messages.append((self._id_wheels, "/wheels", data, n))
-        bad += n
-        data, n = self._body.encode(body_fields(obs))
-        messages.append((self._id_body, "/body", data, n))
-        bad += n
+        for message in self.log.observation_messages(obs):  # /wheels, /body
+            messages.append(message)
+            bad += message[3]
         # /pose is the chassis row of /tf (x, y, z, qx, qy, qz, qw): its very number texts
         sec, nsec = divmod(t_ns, 1_000_000_000)
         texts = frames.encoder.texts

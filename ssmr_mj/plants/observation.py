@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,21 +67,19 @@ FLAT_SIZE = sum(n for _, n in FLAT_LAYOUT)
 
 
 _NEW = object.__new__
-(
-    _T_S,
-    _POSE,
-    _BODY_VELOCITY,
-    _WHEEL_ANGLE,
-    _WHEEL_SPEED,
-    _MOTOR_ANGLE,
-    _MOTOR_SPEED,
-    _SUSPENSION,
-    _GYRO,
-    _ACCEL,
-    _QUAT,
-    _LOADS,
-    _MOTOR_TORQUE,
-) = (getattr(Observation, name).__set__ for name in Observation.__slots__)
+_SET_T_S = Observation.t_s.__set__
+
+
+def _flat_fields() -> tuple[tuple[Callable[[Observation, np.ndarray], None], slice], ...]:
+    """Each array field's slot setter with its slice of the buffer, from ``FLAT_LAYOUT``."""
+    fields, start = [], 0
+    for name, n in FLAT_LAYOUT:
+        fields.append((getattr(Observation, name).__set__, slice(start, start + n)))
+        start += n
+    return tuple(fields)
+
+
+_FLAT_FIELDS = _flat_fields()
 """The slots' own setters: the frozen ``__init__`` reaches each through ``object.__setattr__``
 (a name lookup a field); setting them directly builds the same object in half the time."""
 
@@ -94,17 +93,7 @@ def from_flat(t_s: float, buf: np.ndarray) -> Observation:
     through their slots (the plants build one a period).
     """
     obs = _NEW(Observation)
-    _T_S(obs, t_s)
-    _POSE(obs, buf[0:3])
-    _BODY_VELOCITY(obs, buf[3:6])
-    _WHEEL_ANGLE(obs, buf[6:10])
-    _WHEEL_SPEED(obs, buf[10:14])
-    _MOTOR_ANGLE(obs, buf[14:18])
-    _MOTOR_SPEED(obs, buf[18:22])
-    _SUSPENSION(obs, buf[22:26])
-    _GYRO(obs, buf[26:29])
-    _ACCEL(obs, buf[29:32])
-    _QUAT(obs, buf[32:36])
-    _LOADS(obs, buf[36:40])
-    _MOTOR_TORQUE(obs, buf[40:44])
+    _SET_T_S(obs, t_s)
+    for set_field, part in _FLAT_FIELDS:
+        set_field(obs, buf[part])
     return obs

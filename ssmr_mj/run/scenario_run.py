@@ -274,11 +274,9 @@ def record_notices(controller: Controller, plant: EventPlant, t_s: float) -> Non
 
 def _notices_to_events(controller: Controller, plant: EventPlant) -> StepCallback:
     """Returns a step callback that calls ``record_notices`` every period."""
-    notices, record = controller.notices, plant.record  # (bound once: called every period)
 
     def collect(period: Period) -> None:
-        for message in notices():
-            record(period.t_s, f"controller: {message}")
+        record_notices(controller, plant, period.t_s)
 
     return collect
 

@@ -195,18 +195,25 @@ def terrain_update(
         for x, y, h in zip(mesh.x.tolist(), mesh.y.tolist(), mesh.z.tolist(), strict=True)
     ]
     colors = [{"r": r, "g": g, "b": b, "a": 1.0} for r, g, b in mesh.rgb.tolist()]
+    update = _terrain_scene(t_ns, frame_id, entity_id, points, colors, mesh.indices.tolist())
+    return update, mesh.stride
+
+
+def _terrain_scene(
+    t_ns: int, frame_id: str, entity_id: str, points: Any, colors: Any, indices: Any
+) -> dict[str, Any]:
+    """The SceneUpdate of one indexed triangle list (both terrain encoders' message)."""
     triangles = {
         "pose": _IDENTITY_POSE,
         "points": points,
         "color": dict(_TERRAIN_COLOR),
         "colors": colors,
-        "indices": mesh.indices.tolist(),
+        "indices": indices,
     }
-    update = {
+    return {
         "deletions": [],
         "entities": [entity(t_ns, entity_id, frame_id, triangles=[triangles])],
     }
-    return update, mesh.stride
 
 
 def terrain_update_json(
@@ -240,17 +247,7 @@ def terrain_update_json(
     rgb = orjson.dumps(mesh.rgb.ravel(), option=orjson.OPT_SERIALIZE_NUMPY)
     points = b",".join([b'{"x":%b,"y":%b,"z":%b}'] * n) % tuple(xyz[1:-1].split(b","))
     colors = b",".join([b'{"r":%b,"g":%b,"b":%b,"a":1.0}'] * n) % tuple(rgb[1:-1].split(b","))
-    triangles = {
-        "pose": _IDENTITY_POSE,
-        "points": _SLOT_POINTS,
-        "color": _TERRAIN_COLOR,
-        "colors": _SLOT_COLORS,
-        "indices": _SLOT_INDICES,
-    }
-    update = {
-        "deletions": [],
-        "entities": [entity(t_ns, entity_id, frame_id, triangles=[triangles])],
-    }
+    update = _terrain_scene(t_ns, frame_id, entity_id, _SLOT_POINTS, _SLOT_COLORS, _SLOT_INDICES)
     skeleton = jsonsafe.dumps(update)[0]
     slots = (_SLOT_POINTS, _SLOT_COLORS, _SLOT_INDICES)
     if any(skeleton.count(orjson.dumps(slot)) != 1 for slot in slots):  # an id holding one

@@ -202,22 +202,19 @@ def run_metadata(
     return out
 
 
-def wheel_fields(obs: Observation) -> tuple[Any, ...]:
-    """An observation's ``/wheels`` arrays, in the order of the channel's fields."""
-    return (
-        obs.wheel_angle_rad,
-        obs.wheel_speed_radps,
-        obs.motor_angle_rad,
-        obs.motor_speed_radps,
-        obs.suspension_deflection_m,
-        obs.wheel_normal_load_n,
-        obs.motor_torque_nm,
-    )
+def state_message(state: np.ndarray, spec: int | None = None) -> tuple[bytes, int]:
+    """Returns the ``/state`` message of a MuJoCo state vector and its non-finite count.
+
+    Args:
+        state: the vector from ``mujoco.mj_getState(model, data, state, spec)``.
+        spec: its ``mjtState`` bit mask (default ``mjSTATE_INTEGRATION``).
+    """
+    if spec is None:
+        spec = _INTEGRATION_SPEC
+    return jsonsafe.dumps({"spec": int(spec), "state": encoding.as_floats(state)})
 
 
-def body_fields(obs: Observation) -> tuple[Any, ...]:
-    """An observation's ``/body`` arrays, in the order of the channel's fields."""
-    return (obs.pose, obs.body_velocity, obs.imu_gyro_radps, obs.imu_accel_mps2)
+_INTEGRATION_SPEC = int(mujoco.mjtState.mjSTATE_INTEGRATION)
 
 
 class RunLogger:
@@ -602,10 +599,33 @@ class RunLogger:
             t_ns: simulation time, ns (normally ``to_ns(obs.t_s)``).
             obs: the plant's observation.
         """
-        data, bad = self._wheel_encoder.encode(wheel_fields(obs))
-        self._put(self._wheels, "/wheels", t_ns, data, bad)
-        data, bad = self._body_encoder.encode(body_fields(obs))
-        self._put(self._body, "/body", t_ns, data, bad)
+        for channel_id, topic, data, bad in self.observation_messages(obs):
+            self._put(channel_id, topic, t_ns, data, bad)
+
+    def observation_messages(self, obs: Observation) -> list[tuple[int, str, bytes, int]]:
+        """Returns an observation's ``/wheels`` and ``/body`` messages, encoded.
+
+        Each as (channel id, topic, JSON, non-finite count), for :meth:`log_observation` and
+        a caller that logs a whole period at once.
+        """
+        wheels, bad_wheels = self._wheel_encoder.encode(
+            (
+                obs.wheel_angle_rad,
+                obs.wheel_speed_radps,
+                obs.motor_angle_rad,
+                obs.motor_speed_radps,
+                obs.suspension_deflection_m,
+                obs.wheel_normal_load_n,
+                obs.motor_torque_nm,
+            )
+        )
+        body, bad_body = self._body_encoder.encode(
+            (obs.pose, obs.body_velocity, obs.imu_gyro_radps, obs.imu_accel_mps2)
+        )
+        return [
+            (self._wheels, "/wheels", wheels, bad_wheels),
+            (self._body, "/body", body, bad_body),
+        ]
 
     def log_command(self, t_ns: int, motor_torque_cmd_nm: Any) -> None:
         """Logs the controller's output on ``/command``, bit-exact.
@@ -650,9 +670,7 @@ class RunLogger:
             state: the vector from ``mujoco.mj_getState(model, data, state, spec)``.
             spec: its ``mjtState`` bit mask (default ``mjSTATE_INTEGRATION``).
         """
-        if spec is None:
-            spec = int(mujoco.mjtState.mjSTATE_INTEGRATION)
-        data, bad = jsonsafe.dumps({"spec": int(spec), "state": encoding.as_floats(state)})
+        data, bad = state_message(state, spec)
         self._put(self._state, "/state", t_ns, data, bad)
 
     def log_json(self, topic: str, t_ns: int, message: Mapping[str, Any]) -> None:
