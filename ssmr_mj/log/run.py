@@ -43,19 +43,18 @@ import numpy as np
 
 from ssmr_mj.errors import ConfigError
 from ssmr_mj.faults import EventPlant
-from ssmr_mj.log.mcap import LogLevel, RunLogger, jsonsafe, run_metadata, yaw_quat_wxyz
+from ssmr_mj.log.mcap import LogLevel, RunLogger, run_metadata
 from ssmr_mj.log.mcap import encoding as _enc
 from ssmr_mj.log.mcap import schemas as _schemas
 from ssmr_mj.log.mcap.files import reserve_unique
 from ssmr_mj.log.mcap.sink import MessageSink
 from ssmr_mj.log.mcap.writer import state_message
 from ssmr_mj.log.names import SETTINGS_ATTACHMENT
+from ssmr_mj.log.plot_messages import PlotMessages, plant_frames
 from ssmr_mj.log.robot_scene import ROBOT_TOPIC, robot_scene_update
 from ssmr_mj.plants.base import InitialState, Plant
-from ssmr_mj.plants.observation import Observation
 from ssmr_mj.plants.reference import ReferencePlant
-from ssmr_mj.robot import names
-from ssmr_mj.robot.params import WHEELS, RobotParams
+from ssmr_mj.robot.params import RobotParams
 from ssmr_mj.robot.scene import build_spec, compile_spec
 from ssmr_mj.run.runner import Period
 from ssmr_mj.task.controller import Controller, Trajectory
@@ -92,19 +91,6 @@ REPLAY_FIELDS: tuple[tuple[str, int, str], ...] = tuple(
 
 REPLAY_WIDTH = RECORD_WIDTH
 """Numbers per ``/replay`` message."""
-
-TRACKING_NAMES: tuple[tuple[str, str], ...] = (
-    ("e_x_m", "tracked point o_z minus reference o_d, world x, m"),
-    ("e_y_m", "the same, world y, m"),
-    ("along_track_m", "error along the reference velocity, m (positive: ahead)"),
-    ("cross_track_m", "error normal to it, m (positive: left)"),
-    ("heading_rad", "yaw minus the reference direction, rad, wrapped to (-pi, pi]"),
-    ("distance_m", "|o_z - o_d|, m"),
-    ("speed_mps", "forward speed v_x minus the reference speed, m/s"),
-    ("yaw_rate_radps", "yaw rate minus the reference yaw rate, rad/s"),
-)
-"""``/tracking`` fields (the names docs/metrics.md uses)."""
-
 
 REPLAY_SCHEMA: dict[str, Any] = {
     "title": "ssmr_mj.ReplaySample",
@@ -181,191 +167,6 @@ class RunLog(RunLogger):
     def channel_id(self, topic: str) -> int:
         """Returns the channel id of a registered topic (for :meth:`log_period`)."""
         return self._ids[topic]
-
-
-# --------------------------------------------------------------------------------------------
-# encoders of the per-period messages
-# --------------------------------------------------------------------------------------------
-class TransformsEncoder:
-    """``foxglove.FrameTransforms`` for a fixed list of (parent, child) frames, one template.
-
-    Args:
-        frames: (parent, child) frame ids in message order.
-    """
-
-    _STAMP = "\x00"  # where the timestamp goes: a JSON string literal never holds a raw NUL
-
-    def __init__(self, frames: list[tuple[str, str]]) -> None:
-        self.frames = list(frames)
-
-        def literal(text: str) -> str:
-            return _enc.json_string(text).replace("{", "{{").replace("}", "}}")
-
-        one = (
-            '{{"timestamp":' + self._STAMP + ',"parent_frame_id":PARENT,"child_frame_id":CHILD,'
-            '"translation":{{"x":{},"y":{},"z":{}}},"rotation":{{"x":{},"y":{},"z":{},"w":{}}}}}'
-        )
-        parts = [one.replace("PARENT", literal(p)).replace("CHILD", literal(c)) for p, c in frames]
-        self._template = _enc.NumberTemplate('{{"transforms":[' + ",".join(parts) + "]}}")
-        self.buffer = np.zeros((len(self.frames), 7))
-        """(n, 7) rows: x, y, z (m), qx, qy, qz, qw: fill, then :meth:`encode`."""
-
-        self.texts: list[bytes] = []
-        """The number texts of the last :meth:`encode`, row by row (``/pose`` reuses row 0)."""
-
-    def encode(self, t_ns: int) -> tuple[bytes, int]:
-        """Encodes the rows of :attr:`buffer` at ``t_ns``; returns (JSON, non-finite count)."""
-        texts, bad = _enc.number_texts(self.buffer.ravel())
-        data = self._template.fill_texts(texts)
-        self.texts = texts
-        stamp = b'{"sec":%d,"nsec":%d}' % divmod(t_ns, 1_000_000_000)
-        return data.replace(b"\x00", stamp), bad
-
-
-class _LazyFlat:
-    """A FlatEncoder whose fields come from the first mapping it sees (controller internals).
-
-    Arrays of more than one dimension are written flat (row by row). Falls back to ``None``
-    (the caller uses ``jsonsafe``) whenever the names or sizes change.
-    """
-
-    def __init__(self) -> None:
-        self._keys: tuple[str, ...] | None = None
-        self._encoder: _enc.FlatEncoder | None = None
-        self._flatten: tuple[int, ...] = ()
-
-    def encode(self, values: Mapping[str, Any]) -> tuple[bytes, int] | None:
-        keys = tuple(values)
-        if keys != self._keys:
-            self._keys = keys
-            try:
-                fields = [(k, 0 if np.ndim(v) == 0 else int(np.size(v))) for k, v in values.items()]
-                empty = any(
-                    np.ndim(v) > 0 and n == 0
-                    for (_, n), v in zip(fields, values.values(), strict=True)
-                )
-                self._encoder = None if empty else _enc.FlatEncoder(fields)
-                self._flatten = tuple(i for i, v in enumerate(values.values()) if np.ndim(v) > 1)
-            except (TypeError, ValueError):
-                self._encoder = None
-        if self._encoder is None:
-            return None
-        items = list(values.values())
-        for i in self._flatten:
-            items[i] = np.ravel(items[i])
-        try:
-            return self._encoder.encode(items)
-        except (TypeError, ValueError):
-            return None
-
-
-# --------------------------------------------------------------------------------------------
-# frames of each plant
-# --------------------------------------------------------------------------------------------
-def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton products of (n, 4) w, x, y, z quaternions, row by row."""
-    aw, ax, ay, az = a.T
-    bw, bx, by, bz = b.T
-    return np.stack(
-        (
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ),
-        axis=1,
-    )
-
-
-class _MujocoFrames:
-    """world -> chassis (free joint), chassis -> <w>_arm (hinge), <w>_arm -> <w>_wheel (hinge).
-
-    The child transforms are the bodies' fixed offsets turned about their hinge by the joint
-    angle in ``qpos``, so they hold at the logged time exactly (``xpos``/``xquat`` would be one
-    physics step old after ``mj_step``).
-    """
-
-    def __init__(self, sim: Any) -> None:
-        m = sim.model
-        self.qpos = sim.data.qpos
-        self.root = int(m.jnt_qposadr[m.joint(names.ROOT_JOINT).id])
-        frames = [("world", names.CHASSIS)]
-        bodies, joints = [], []
-        for w in WHEELS:
-            frames.append((names.CHASSIS, names.arm(w)))
-            bodies.append(names.arm(w))
-            joints.append(names.hinge(w))
-        for w in WHEELS:
-            frames.append((names.arm(w), names.wheel(w)))
-            bodies.append(names.wheel(w))
-            joints.append(names.wheel(w))
-        for body, joint in zip(bodies, joints, strict=True):
-            if m.body(body).parentid[0] != m.body(frames[bodies.index(body) + 1][0]).id:
-                raise ConfigError(f"log frames: body {body} is not a child of its frame parent")
-            if np.any(m.joint(joint).pos != 0):
-                raise ConfigError(f"log frames: joint {joint} is not at its body's origin")
-        self.encoder = TransformsEncoder(frames)
-        self.adr = np.array([int(m.jnt_qposadr[m.joint(j).id]) for j in joints])
-        self.axis = np.array([m.joint(j).axis for j in joints])
-        body_quat = np.array([m.body(b).quat for b in bodies])
-        self.body_quat = None if np.all(body_quat == [1.0, 0.0, 0.0, 0.0]) else body_quat
-        self.encoder.buffer[1:, 0:3] = [m.body(b).pos for b in bodies]
-        r = self.root
-        self._root_take = np.array([r, r + 1, r + 2, r + 4, r + 5, r + 6, r + 3])
-
-    def root_pose(self) -> tuple[np.ndarray, np.ndarray]:
-        """Returns the chassis position (3,) m and quaternion (4,) w, x, y, z."""
-        q = self.root
-        return self.qpos[q : q + 3], self.qpos[q + 3 : q + 7]
-
-    def encode(self, t_ns: int, obs: Observation) -> tuple[bytes, int]:
-        """Returns the FrameTransforms message at the current state."""
-        buf = self.encoder.buffer
-        np.take(self.qpos, self._root_take, out=buf[0])  # x, y, z, then qx, qy, qz, qw
-        half = np.take(self.qpos, self.adr)
-        half *= 0.5
-        s = np.sin(half)
-        if self.body_quat is None:
-            np.multiply(self.axis, s[:, None], out=buf[1:, 3:6])
-            buf[1:, 6] = np.cos(half)
-        else:
-            joint = np.column_stack((np.cos(half), self.axis * s[:, None]))
-            local = _quat_mul(self.body_quat, joint)
-            buf[1:, 3:6] = local[:, 1:4]
-            buf[1:, 6] = local[:, 0]
-        return self.encoder.encode(t_ns)
-
-
-class _PlanarFrames:
-    """world -> chassis (at wheel-axle height), chassis -> <w>_wheel, for planar plants."""
-
-    def __init__(self, robot: RobotParams) -> None:
-        frames = [("world", names.CHASSIS)] + [(names.CHASSIS, names.wheel(w)) for w in WHEELS]
-        self.encoder = TransformsEncoder(frames)
-        self.z_m = robot.wheel_radius_m
-        for i in range(4):
-            x, y = robot.wheel_contact_xy(i)
-            self.encoder.buffer[1 + i, 0:3] = (x, y, 0.0)
-        self._pos = np.zeros(3)
-        self._quat = np.zeros(4)
-
-    def root_pose(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
-        """Returns the chassis position (3,) m and quaternion (4,) w, x, y, z."""
-        self._pos[:] = (obs.pose[0], obs.pose[1], self.z_m)
-        self._quat[:] = yaw_quat_wxyz(float(obs.pose[2]))
-        return self._pos, self._quat
-
-    def encode(self, t_ns: int, obs: Observation) -> tuple[bytes, int]:
-        """Returns the FrameTransforms message for ``obs``."""
-        buf = self.encoder.buffer
-        pos, quat = self.root_pose(obs)
-        buf[0, 0:3] = pos
-        buf[0, 3:6] = quat[1:4]
-        buf[0, 6] = quat[0]
-        half = 0.5 * np.asarray(obs.wheel_angle_rad)
-        buf[1:, 4] = np.sin(half)  # about the body y axis
-        buf[1:, 6] = np.cos(half)
-        return self.encoder.encode(t_ns)
 
 
 def base_plant(plant: Any) -> Any:
@@ -539,11 +340,9 @@ def default_log_path(
 # --------------------------------------------------------------------------------------------
 # the per-period recorder
 # --------------------------------------------------------------------------------------------
-_TWO_PI = 2.0 * math.pi
 _F8LE = np.dtype("<f8")
 _REPLAY_HEAD = b'{"f64le_base64":"'
 _REPLAY_TAIL = b'"}'
-_WORLD_POSE = _enc.pose_template("world")
 
 
 class RunRecorder:
@@ -583,23 +382,14 @@ class RunRecorder:
         self.kind = plant_kind(plant)
         inner = base_plant(plant)
         self._get_state = getattr(inner, "get_state", None) if self.kind == "mujoco" else None
-        self._frames: _MujocoFrames | _PlanarFrames = (
-            _MujocoFrames(inner) if self.kind == "mujoco" else _PlanarFrames(plant.robot)
-        )
-        self._command = _enc.FlatEncoder(
-            [(n, k) for n, k, _ in _schemas.COMMAND_FIELDS], exact=True
-        )
-        self._tracking = _enc.FlatEncoder([(n, 0) for n, _ in TRACKING_NAMES])
-        self._internals = _LazyFlat()
+        self._command = _enc.FlatEncoder([(n, k) for n, k, _ in _schemas.COMMAND_FIELDS])
         channel = log.channel_id
+        self._plot = PlotMessages(plant_frames(self.kind, inner), channel, self.lookahead_m)
         self._id_state, self._id_replay, self._id_command = (
             channel("/state"),
             channel("/replay"),
             channel("/command"),
         )
-        self._id_tf = channel("/tf")
-        self._id_pose, self._id_reference = channel("/pose"), channel("/reference_pose")
-        self._id_controller, self._id_tracking = channel("/controller"), channel("/tracking")
         self._log_static(duration_s)
 
     def _log_static(self, duration_s: float) -> None:
@@ -635,7 +425,7 @@ class RunRecorder:
             model = base_plant(self.plant).model
         else:
             model = compile_spec(build_spec(self.plant.robot)[0])
-        frames = [child for _, child in self._frames.encoder.frames]
+        frames = [child for _, child in self._plot.frames.encoder.frames]
         update, skipped = robot_scene_update(model, frames)
         self.log.log_json(ROBOT_TOPIC, 0, update)
         if skipped:
@@ -665,74 +455,19 @@ class RunRecorder:
         replay = _REPLAY_HEAD + b2a_base64(row.data, newline=False) + _REPLAY_TAIL
         messages.append((self._id_replay, "/replay", replay, 0))
         plot = k % self.plot_every == 0
-        if plot or not math.isfinite(sum(period.command.tolist())):
-            # a plotting copy (the exact command of every period is /replay's), and every
-            # non-finite command, so that its warning event is never thinned away
+        if not plot and not math.isfinite(sum(period.command.tolist())):
+            # every non-finite command, so that its warning event is never thinned away (the
+            # exact command of every period is /replay's)
             data, n = self._command.encode((period.command,))
             messages.append((self._id_command, "/command", data, n))
             bad += n
-        if not plot:
-            self.log.log_period(t_ns, messages, bad)
-            return
-        obs = period.obs
-        p, v, a = period.reference
-        frames = self._frames
-        data, n = frames.encode(t_ns, obs)
-        messages.append((self._id_tf, "/tf", data, n))
-        bad += n
-        for message in self.log.observation_messages(obs):  # /wheels, /body
-            messages.append(message)
-            bad += message[3]
-        # /pose is the chassis row of /tf (x, y, z, qx, qy, qz, qw): its very number texts
-        sec, nsec = divmod(t_ns, 1_000_000_000)
-        texts = frames.encoder.texts
-        root = [b"%d" % sec, b"%d" % nsec, *texts[:7]]
-        n = 0 if not bad else root.count(b"null")
-        messages.append((self._id_pose, "/pose", _WORLD_POSE.fill_texts(root), n))
-        bad += n
-        vx, vy = float(v[0]), float(v[1])
-        ref_yaw = math.atan2(vy, vx)
-        z = float(frames.encoder.buffer[0, 2])
-        data, n = _enc.encode_pose_in_frame(
-            t_ns, "world", (float(p[0]), float(p[1]), z), yaw_quat_wxyz(ref_yaw)
-        )
-        messages.append((self._id_reference, "/reference_pose", data, n))
-        bad += n
-        internals = period.internals()
-        encoded = self._internals.encode(internals)
-        data, n = jsonsafe.dumps(internals) if encoded is None else encoded
-        messages.append((self._id_controller, "/controller", data, n))
-        bad += n
-        data, n = self._tracking.encode(self._errors(obs, p, v, a, ref_yaw))
-        messages.append((self._id_tracking, "/tracking", data, n))
-        self.log.log_period(t_ns, messages, bad + n)
-
-    def _errors(
-        self, obs: Observation, p: np.ndarray, v: np.ndarray, a: np.ndarray, ref_yaw: float
-    ) -> tuple[float, ...]:
-        """Returns the ``TRACKING_NAMES`` values (the definitions of ssmr_mj.task.metrics)."""
-        x, y, phi = obs.pose.tolist()
-        v_x, _, omega = obs.body_velocity.tolist()
-        e_x = x + self.lookahead_m * math.cos(phi) - float(p[0])
-        e_y = y + self.lookahead_m * math.sin(phi) - float(p[1])
-        vx, vy = float(v[0]), float(v[1])
-        speed = math.hypot(vx, vy)
-        if speed > 1e-9:
-            tx, ty = vx / speed, vy / speed
-            omega_ref = (vx * float(a[1]) - vy * float(a[0])) / (speed * speed)
-        else:
-            tx, ty, omega_ref = 1.0, 0.0, 0.0
-        heading = (phi - ref_yaw + math.pi) % _TWO_PI - math.pi
-        return (
-            e_x,
-            e_y,
-            e_x * tx + e_y * ty,
-            -e_x * ty + e_y * tx,
-            heading,
-            math.hypot(e_x, e_y),
-            v_x - speed,
-            omega - omega_ref,
-        )
+        if plot:
+            plotted, n = self._plot.messages(
+                t_ns, period.obs, period.command, period.reference, period.internals()
+            )
+            messages += plotted
+            bad += n
+        self.log.log_period(t_ns, messages, bad)
 
     def finish(self, metrics: Mapping[str, float] | None = None) -> None:
         """Logs the final ``/state`` (and the run's metrics, if it completed)."""

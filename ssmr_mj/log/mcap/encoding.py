@@ -58,6 +58,11 @@ def json_string(text: str) -> str:
     return json.dumps(text)
 
 
+def _braces(text: str) -> str:
+    """Returns ``text`` with its braces doubled (literal text of a :class:`NumberTemplate`)."""
+    return text.replace("{", "{{").replace("}", "}}")
+
+
 class FlatEncoder:
     """Encodes a fixed set of named numbers and fixed-length number arrays as a JSON object.
 
@@ -79,6 +84,16 @@ class FlatEncoder:
         self._fast = not any(
             c in json_string(name) for name, _ in self.fields for c in (",", "[", "null")
         )
+        self.template = NumberTemplate(
+            "{{"
+            + ",".join(
+                _braces(json_string(name)) + ":" + ("[" + ",".join(["{}"] * n) + "]" if n else "{}")
+                for name, n in self.fields
+            )
+            + "}}"
+        )
+        """The same message as a :class:`NumberTemplate`: one slot per number, in field order
+        (for a caller that formats the numbers of several messages in one call)."""
 
     def _raise_shape(self, values: Sequence[Any]) -> None:
         """Raises the ValueError naming the first field whose value has the wrong size."""
@@ -222,7 +237,7 @@ def pose_template(frame_id: str) -> NumberTemplate:
 
 @lru_cache(maxsize=64)
 def _pose_template(frame_id: str) -> NumberTemplate:
-    frame = json_string(frame_id).replace("{", "{{").replace("}", "}}")
+    frame = _braces(json_string(frame_id))
     return NumberTemplate(
         '{{"timestamp":{{"sec":{},"nsec":{}}},"frame_id":' + frame + ',"pose":{{"position":'
         '{{"x":{},"y":{},"z":{}}},"orientation":{{"x":{},"y":{},"z":{},"w":{}}}}}}}'
