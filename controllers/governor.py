@@ -105,9 +105,14 @@ class ReferenceGovernor:
         """
         st = self.settings
         if self._last_t is not None:
-            floor = st.min_scale if min_scale is None else min_scale
             dt = t - self._last_t
             slow = saturated and (st.mode == "always" or (st.mode == "on_fault" and degraded))
+            if not slow and self.scale == 1.0 and dt > 0:
+                # rho stays 1 and the lag grows by (1 - 1) dt = 0: the lines below' numbers
+                self.scale_rate_1ps = 0.0
+                self._last_t = t
+                return trajectory.sample(t - self.lag_s)
+            floor = st.min_scale if min_scale is None else min_scale
             rate = -st.slow_rate_1ps if slow else st.recover_rate_1ps
             # a floor raised above rho (a lowered one lifted) stops the fall but does not jump
             new = min(max(self.scale + rate * dt, min(floor, self.scale)), 1.0)
