@@ -79,6 +79,10 @@ class EventPlant:
         self._started: list[bool] = []
         self._ended: list[bool] = []
         self._last_view: Observation | None = None
+        if not self.events:
+            # Nothing to shape or start, ever: the plant's own step (``step``'s first branch
+            # without the call through it, a period's Python call fewer).
+            self.step = plant.step  # type: ignore[method-assign]
 
     # --- Plant protocol --------------------------------------------------------------------
     @property
@@ -176,7 +180,9 @@ class SensorFaultController(Controller):
         self.plant = plant
         self.name = inner.name  # type: ignore[misc]
         self.description = inner.description  # type: ignore[misc]
-        self._inner_notices = getattr(inner, "notices", None)  # asked every period
+        self._inner_notices = getattr(inner, "notices", None)
+        if self._inner_notices is not None:
+            self.notices = self._inner_notices  # type: ignore[method-assign]  # (every period)
 
     @property
     def gains(self) -> Any:
@@ -186,6 +192,10 @@ class SensorFaultController(Controller):
     def reset(self, context: ControlContext) -> None:
         """Resets the wrapped controller."""
         self.inner.reset(context)
+        if not self.plant.events:
+            # No event can corrupt a reading (``sensor_view`` hands ``obs`` back): the
+            # wrapped controller's own step, two Python calls fewer a period.
+            self.step = self.inner.step  # type: ignore[method-assign]
 
     def step(self, t: float, obs: Observation) -> np.ndarray:
         """Returns the wrapped controller's (4,) motor torques, N m, for the faulty reading."""

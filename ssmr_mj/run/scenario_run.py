@@ -268,15 +268,22 @@ def record_notices(controller: Controller, plant: EventPlant, t_s: float) -> Non
     The one place notices are collected: they join the faults' own records (the run's events,
     its log's /events through ``plant.on_event``, and ``event_metrics``).
     """
-    for message in controller.notices():
+    _record_notices(plant, t_s, controller.notices())
+
+
+def _record_notices(plant: EventPlant, t_s: float, messages: list[str]) -> None:
+    for message in messages:
         plant.record(t_s, f"controller: {message}")
 
 
 def _notices_to_events(controller: Controller, plant: EventPlant) -> StepCallback:
-    """Returns a step callback that calls ``record_notices`` every period."""
+    """Returns a step callback that does ``record_notices`` every period."""
+    notices = controller.notices  # (bound once: asked every period, mostly for nothing)
 
     def collect(period: Period) -> None:
-        record_notices(controller, plant, period.t_s)
+        messages = notices()
+        if messages:
+            _record_notices(plant, period.t_s, messages)
 
     return collect
 
