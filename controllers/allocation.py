@@ -160,6 +160,9 @@ class ControlAllocation:
         self._half_l = robot.wheelbase_m / 2
         self._torque_bound = robot.wheel_torque_limit_nm / robot.wheel_radius_m
         self._static_load = robot.total_mass_kg * GRAVITY_MPS2 / 4
+        # loads' settings, read once a period (frozen settings: the same numbers)
+        self._measured_loads = settings.use_measured_loads
+        self._load_floor_n = settings.load_floor * self._static_load
         self.reset()
 
     def reset(self) -> None:
@@ -187,7 +190,7 @@ class ControlAllocation:
         Call once per control period: each call advances the load filter.
         """
         static = self._static_load
-        if self.settings.use_measured_loads and measured_n is not None:
+        if self._measured_loads and measured_n is not None:
             if type(measured_n) is np.ndarray and measured_n.ndim == 1:
                 vals = measured_n.tolist()  # the observation's array: floats without a loop
             else:
@@ -199,7 +202,7 @@ class ControlAllocation:
                     self._load_estimate,
                     static,
                     self._load_gain,
-                    self.settings.load_floor * static,
+                    self._load_floor_n,
                 )
                 if filtered is None:
                     return [static] * 4
@@ -210,7 +213,7 @@ class ControlAllocation:
                 est = self._load_estimate
                 if est is None:
                     est = self._load_estimate = [static] * 4
-                gain, floor = self._load_gain, self.settings.load_floor * static
+                gain, floor = self._load_gain, self._load_floor_n
                 for i in range(4):
                     est[i] += gain * (vals[i] - est[i])
                 return [max(v, floor) for v in est]

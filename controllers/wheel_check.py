@@ -94,17 +94,17 @@ class WheelCheck:
         st, command = self.settings, self._command
         if not st.enabled or command is None:
             return self.lost
-        min_command, lost = st.min_command_nm, self.lost
+        min_command, lost, ratios, lows = st.min_command_nm, self.lost, self.ratio, self._low
+        lost_ratio = st.lost_ratio
         for i in range(4):
             cmd = command[i]
             if abs(cmd) < min_command:
                 continue  # too small a command to judge the wheel by
-            ratio = applied_nm[i] * cmd / (cmd * cmd)
-            self.ratio[i] = ratio
+            applied = applied_nm[i]
+            ratios[i] = ratio = applied * cmd / (cmd * cmd)
             if not lost[i]:
-                low = ratio < st.lost_ratio and abs(applied_nm[i]) <= st.max_lost_torque_nm
-                if not low:
-                    self._low[i] = 0
+                if not (ratio < lost_ratio and abs(applied) <= st.max_lost_torque_nm):
+                    lows[i] = 0
                     continue
                 self._low[i] += 1
                 if self._low[i] >= st.detect_periods:
