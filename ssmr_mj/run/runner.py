@@ -142,10 +142,9 @@ def run_closed_loop(
     internals: list[dict[str, Any]] = []
     period = Period(controller)
     sample, step, control = trajectory.sample, plant.step, controller.step
-    for k in range(n):
+    for k, row in enumerate(rows):  # (the rows as the loop's own views: no index a period)
         t = obs.t_s
         command = control(t, obs)
-        row = rows[k]
         reference = sample(t)
         fill_row(row, obs, command, reference)
         if record_internals:

@@ -16,6 +16,7 @@ the replay loader and the docs follow. Appending keeps older logs readable up to
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -110,21 +111,31 @@ _WRITTEN_OUT = (
 )
 """The record ``fill_row``'s fast path writes out; any other record takes the getters."""
 
+_FLOAT64 = np.dtype(np.float64)
+"""numpy's one native float64 dtype (an ``is`` test: any other takes the getters)."""
+
 _FAST = RECORD_NAMES == _WRITTEN_OUT
+
+_PACK_ROW = struct.Struct(f"{RECORD_WIDTH}d").pack_into
+"""Writes RECORD_WIDTH floats into a row's memory as native doubles."""
 
 
 def fill_row(row: np.ndarray, obs: Observation, command: np.ndarray, ref: Reference) -> None:
     """Writes one period's record into ``row`` (RECORD_WIDTH float64), in place.
 
-    The fields' getters, written out: one ``tolist`` an array and one assignment of the
-    row (a float64 array's ``tolist`` gives its exact values, so the row is the same, bit
-    for bit, as ten slice assignments, at about half the cost). A field that is not an
-    array (a list command) takes the getters.
+    The fields' getters, written out: one ``tolist`` an array and the row's bytes packed
+    as doubles (a float64 array's ``tolist`` gives its exact values and ``struct`` packs a
+    float's own double, so the row is the same, bit for bit, as ten slice assignments, at
+    about a third of their cost; numpy's assignment of the list takes twice the packing's
+    time). A field that is not an array (a list command), or a row that is not one
+    contiguous block of native float64, takes the getters.
     """
-    if _FAST:
+    if _FAST and row.dtype is _FLOAT64:  # (a row that is not contiguous: TypeError below)
         try:
             pos, vel, acc = ref
-            row[:] = [
+            _PACK_ROW(
+                row,
+                0,
                 obs.t_s,
                 *obs.pose.tolist(),
                 *obs.body_velocity.tolist(),
@@ -135,9 +146,9 @@ def fill_row(row: np.ndarray, obs: Observation, command: np.ndarray, ref: Refere
                 *pos.tolist(),
                 *vel.tolist(),
                 *acc.tolist(),
-            ]
+            )
             return
-        except (AttributeError, ValueError, TypeError):
+        except (AttributeError, ValueError, TypeError, struct.error):
             pass  # not all arrays, or not their widths: the getters say what is wrong
     for f, where in SLICES:
         row[where] = f.get(obs, command, ref)
