@@ -102,15 +102,18 @@ def instrument(blocks: Blocks, built: Any) -> None:
     w = blocks.wrap
     plant = built.plant  # EventPlant
     inner = plant.plant
-    w(plant, "step", "plant: EventPlant wrapper")
     w(inner, "step", "plant: substep loop, load means")
+    if "step" in vars(plant):  # no events: the EventPlant hands over the plant's own step
+        plant.step = inner.step
+    else:
+        w(plant, "step", "plant: EventPlant wrapper")
     w(inner, "observe", "plant: observe")
     w(inner, "_check", "plant: _check")
     w(inner, "_observe", "plant: observe")  # the reference plant
     w(inner, "_euler_period", "plant: reference Euler steps")
     w(plant, "sensor_view", "controller: sensor faults view")
     ctl = built.controller  # SensorFaultController
-    w(ctl, "step", "controller: wrapper")
+    w(ctl, "step", "controller: wrapper")  # (without events its reset binds the inner step)
     w(ctl, "internals", "controller: internals()")
     w(built.trajectory, "sample", "trajectory.sample")
     original_reset = ctl.inner.reset
@@ -186,9 +189,15 @@ def main() -> None:
                 # The first period builds the recorder and logs the terrain and the path:
                 # timed on its own (a fixed cost per run); the blocks are wrapped after it.
                 if not wrapped:
+                    tables = (blocks.total, blocks.calls, blocks.inner)
+                    before = [dict(table) for table in tables]
                     start = CLOCK()
                     first(*a)
                     blocks.setup = CLOCK() - start
+                    # what the set-up called (the path's samples) is not a period's
+                    for table, old in zip(tables, before, strict=True):
+                        table.clear()
+                        table.update(old)
                     log.on_step = first
                     instrument_log(blocks, log)
                     wrapped.append(log.on_step)

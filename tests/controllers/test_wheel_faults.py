@@ -105,6 +105,24 @@ def test_the_governor_slows_at_the_stated_rate_and_its_reference_is_consistent()
     assert gov.scale == pytest.approx(st.min_scale + 10 * st.recover_rate_1ps * TS, rel=1e-9)
 
 
+def test_the_governor_back_at_rho_1_keeps_its_lag_and_the_timed_reference_behind_it():
+    traj, st = STrajectory(), GovernorSettings()
+    gov = ReferenceGovernor(st)
+    for k in range(50):
+        gov.sample(traj, k * TS, saturated=True, degraded=True)
+    k = 50
+    while gov.scale < 1.0:
+        gov.sample(traj, k * TS, saturated=False, degraded=True)
+        k += 1
+    lag = gov.lag_s
+    assert 0.1 < lag < 2.0  # it slowed for 0.5 s and came back over 3 s
+    for j in range(k, k + 20):  # the lag grows by (1 - rho) dt = 0: t - lag, bit for bit
+        got = gov.sample(traj, j * TS, saturated=False, degraded=True)
+        assert gov.lag_s == lag and gov.scale == 1.0 and gov.scale_rate_1ps == 0.0
+        want = traj.sample(j * TS - lag)
+        assert all(np.array_equal(a, b) for a, b in zip(got, want, strict=True))
+
+
 def test_the_governor_off_never_slows():
     gov = ReferenceGovernor(GovernorSettings(mode="off"))
     for k in range(50):

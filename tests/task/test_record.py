@@ -84,3 +84,11 @@ def test_the_written_out_row_is_the_getters_row_bit_for_bit():
     ref32 = tuple(r.astype(np.float32) for r in ref)
     fill_row(row, obs, [1.0, 2.0, 3.0, 4.0], ref32)
     assert row.tobytes() == _getter_row(obs, [1.0, 2.0, 3.0, 4.0], ref32).tobytes()
+    # a row that is not one contiguous float64 block (packing would need one): the getters
+    table = np.zeros((2, 2 * RECORD_WIDTH))
+    fill_row(table[1, ::2], obs, command, ref)
+    assert table[1, ::2].tobytes() == _getter_row(obs, command, ref).tobytes()
+    assert not table[0].any() and not table[1, 1::2].any()
+    row32 = np.zeros(RECORD_WIDTH, dtype=np.float32)
+    fill_row(row32, obs, command, ref)
+    assert row32.tobytes() == _getter_row(obs, command, ref).astype(np.float32).tobytes()
