@@ -108,7 +108,7 @@ class ReferenceGovernor:
             dt = t - self._last_t
             slow = saturated and (st.mode == "always" or (st.mode == "on_fault" and degraded))
             if not slow and self.scale == 1.0 and dt > 0:
-                # rho stays 1 and the lag grows by (1 - 1) dt = 0: the lines below' numbers
+                # rho stays 1 and the lag grows by (1 - 1) dt = 0: what the lines below give
                 self.scale_rate_1ps = 0.0
                 self._last_t = t
                 return trajectory.sample(t - self.lag_s)

@@ -265,8 +265,9 @@ def run_scenario(
 def record_notices(controller: Controller, plant: EventPlant, t_s: float) -> None:
     """Records what the controller detected since the last call as run events at ``t_s``.
 
-    The one place notices are collected: they join the faults' own records (the run's events,
-    its log's /events through ``plant.on_event``, and ``event_metrics``).
+    Notices become records here and in ``_notices_to_events``'s callback, both through
+    ``_record_notices``: they join the faults' own records (the run's events, its log's
+    /events through ``plant.on_event``, and ``event_metrics``).
     """
     _record_notices(plant, t_s, controller.notices())
 

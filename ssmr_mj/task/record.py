@@ -126,9 +126,10 @@ def fill_row(row: np.ndarray, obs: Observation, command: np.ndarray, ref: Refere
     The fields' getters, written out: one ``tolist`` an array and the row's bytes packed
     as doubles (a float64 array's ``tolist`` gives its exact values and ``struct`` packs a
     float's own double, so the row is the same, bit for bit, as ten slice assignments, at
-    about a third of their cost; numpy's assignment of the list takes twice the packing's
-    time). A field that is not an array (a list command), or a row that is not one
-    contiguous block of native float64, takes the getters.
+    a fraction of their cost; numpy's assignment of the list, which first finds its dtype
+    and shape, takes twice the packing's time). A field that is not an array (a list
+    command), or a row that is not one contiguous block of native float64, takes the
+    getters.
     """
     if _FAST and row.dtype is _FLOAT64:  # (a row that is not contiguous: TypeError below)
         try:
