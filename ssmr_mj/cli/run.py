@@ -23,7 +23,6 @@ from typing import Any
 from ssmr_mj.errors import ConfigError
 from ssmr_mj.log.live import DEFAULT_HOST, DEFAULT_PORT, LiveServer, parse_address
 from ssmr_mj.log.live import EXTRA as LIVE_EXTRA
-from ssmr_mj.log.mcap import open_log
 from ssmr_mj.log.scenario import SCENARIO_ATTACHMENT
 from ssmr_mj.paths import check_output_dir
 from ssmr_mj.plants.factory import PLANTS
@@ -175,6 +174,9 @@ def base_tables(name_or_path: str | None) -> tuple[dict[str, Any], str, str | No
     if name_or_path is None:
         return {}, "command line", None
     if name_or_path.endswith(".mcap"):
+        # Only a log as the base reads one: the reader's imports are 8-9 ms of every run.
+        from ssmr_mj.log.mcap.reader import open_log
+
         text = open_log(name_or_path).attachments().get(SCENARIO_ATTACHMENT)
         if text is None:
             raise ConfigError(f"{name_or_path}: the log holds no {SCENARIO_ATTACHMENT}")

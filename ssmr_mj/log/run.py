@@ -56,7 +56,7 @@ from ssmr_mj.plants.observation import Observation
 from ssmr_mj.plants.reference import ReferencePlant
 from ssmr_mj.robot import names
 from ssmr_mj.robot.params import WHEELS, RobotParams
-from ssmr_mj.robot.scene import build_spec, compile_spec
+from ssmr_mj.robot.scene import build_spec, compile_spec, spec_to_xml
 from ssmr_mj.run.runner import Period
 from ssmr_mj.task.controller import Controller, Trajectory
 from ssmr_mj.task.record import PERIOD_RECORD, RECORD_WIDTH
@@ -502,7 +502,7 @@ def _model_attachments(sim: Any) -> dict[str, bytes | str]:
     import mujoco
 
     out: dict[str, bytes | str] = {}
-    out[MJCF_ATTACHMENT] = sim.spec.to_xml()
+    out[MJCF_ATTACHMENT] = spec_to_xml(sim.spec)
     buffer = np.zeros(mujoco.mj_sizeModel(sim.model), dtype=np.uint8)
     mujoco.mj_saveModel(sim.model, None, buffer)
     out[MJB_ATTACHMENT] = buffer.tobytes()

@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import ctypes
+import functools
 from dataclasses import dataclass
+from pathlib import Path
 
 import mujoco
+import numpy as np
 
 from ssmr_mj.errors import ConfigError
 from ssmr_mj.robot.model import MassProperties, add_robot
@@ -84,3 +88,44 @@ def compile_spec(spec: mujoco.MjSpec) -> mujoco.MjModel:
         return spec.compile()
     except ValueError as error:
         raise ConfigError(f"MJCF compile failed: {error}") from error
+
+
+def spec_to_xml(spec: mujoco.MjSpec) -> str:
+    """Returns ``spec.to_xml()``, the same text, for about half its cost on a heightfield.
+
+    The binding's ``to_xml`` compiles the spec and then calls ``mj_saveXMLString`` twice: once
+    without a buffer, only to learn the text's length, and once to fill a buffer of that
+    length. Each call formats the whole model, which on a heightfield is mostly its heights
+    (ISO C: 47,241 of them, 18-24 ms a call). Here the spec is compiled as there and one call
+    fills a buffer large enough for any model this project builds; if it was not (the call
+    returns the length it needs) or the call reports an error, ``to_xml`` does it all again.
+    """
+    lib = _libmujoco()
+    # The library file inside the mujoco package must be the copy the bindings use: the
+    # warning handler that ssmr_mj.plants.mujoco sets through them shows in it (else to_xml).
+    if lib is None or ctypes.c_void_p.in_dll(lib, "mju_user_warning").value is None:
+        return spec.to_xml()
+    spec.compile()  # what to_xml does first (it drops the model too)
+    size = _buffer_size(spec)
+    buffer = np.zeros(size, dtype=np.uint8)  # calloc: pages are touched only as written
+    error = ctypes.create_string_buffer(1024)
+    save = lib.mj_saveXMLString
+    save.restype = ctypes.c_int
+    save.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_int]
+    if save(spec._address, buffer.ctypes.data, size, error, len(error)) != 0 or error.value:
+        return spec.to_xml()
+    return ctypes.string_at(buffer.ctypes.data).decode("utf-8")
+
+
+def _buffer_size(spec: mujoco.MjSpec) -> int:
+    """Bytes enough for the spec's MJCF: 1 MiB and 16 a height (the text takes about 9)."""
+    return (1 << 20) + 16 * sum(h.nrow * h.ncol for h in spec.hfields)
+
+
+@functools.cache
+def _libmujoco() -> ctypes.CDLL | None:
+    """The libmujoco file inside the mujoco package (the loader gives the loaded copy), or None."""
+    files = sorted(Path(mujoco.__file__).parent.glob("libmujoco.so.*"))
+    if len(files) != 1:  # pragma: no cover - another platform's wheel
+        return None
+    return ctypes.CDLL(str(files[0]))

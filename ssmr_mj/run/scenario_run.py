@@ -30,7 +30,7 @@ import numpy as np
 
 from ssmr_mj.errors import PhysicsError, SsmrError
 from ssmr_mj.faults import EventPlant, SensorFaultController
-from ssmr_mj.log.mcap import LogFileError, TruncatedLogWarning, open_log
+from ssmr_mj.log.mcap import LogFileError, TruncatedLogWarning
 from ssmr_mj.log.mcap.files import discard_if_empty
 from ssmr_mj.log.run import default_log_path
 from ssmr_mj.log.scenario import scenario_logger
@@ -353,6 +353,9 @@ def log_final_status(path: str | os.PathLike[str]) -> str | None:
     ``interrupted``, ``failed: ...``).
     """
     import warnings
+
+    # Only a batch's --resume reads a log: the reader's imports are 8-9 ms of every run.
+    from ssmr_mj.log.mcap.reader import open_log
 
     path = Path(path)
     if not path.is_file():

@@ -42,7 +42,6 @@ import hashlib
 import json
 import math
 import re
-import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -632,6 +631,8 @@ def parse_scenario(text: str, *, source: str = "<string>", name: str | None = No
 
 def parse_toml(text: str, source: str) -> dict[str, Any]:
     """Returns the tables of TOML ``text``; bad or too deeply nested TOML is a ConfigError."""
+    import tomllib  # here and below: a run from flags parses no TOML (3 ms of its start-up)
+
     try:
         return check_depth(tomllib.loads(text), source)
     except tomllib.TOMLDecodeError as error:
@@ -684,6 +685,8 @@ def split_key_path(path: str) -> list[str | int]:
 
 def parse_set_value(text: str) -> Any:
     """Returns a ``--set`` value: a TOML value (1.5, true, "x", [1, 2]) or else a bare string."""
+    import tomllib
+
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except (tomllib.TOMLDecodeError, RecursionError):
@@ -781,6 +784,8 @@ def load_scenario(name_or_path: str, sets: Iterable[str] = ()) -> Scenario:
 
 def list_library() -> list[tuple[str, str, str]]:
     """Returns (name, "scenario" or "batch", description) for every file of the library."""
+    import tomllib
+
     out = []
     for path in sorted(library_dir().glob("*.toml")):
         try:

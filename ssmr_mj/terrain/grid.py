@@ -131,7 +131,9 @@ def add_hfield(
         size=[rx, ry, elevation, terrain.hfield_base_m],
         nrow=nrow,
         ncol=ncol,
-        userdata=data.astype(np.float32).ravel(),
+        # a list: the binding copies a list's floats faster than an array's (3.5 -> 2 ms on ISO
+        # C's 47,241 heights); the same float32 values either way
+        userdata=data.astype(np.float32).ravel().tolist(),
     )
     return spec.worldbody.add_geom(
         name=name,

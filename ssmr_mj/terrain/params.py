@@ -264,9 +264,9 @@ class TerrainParams:
         """
         xa = np.asarray(x, dtype=float)
         ya = np.asarray(y, dtype=float)
-        z = with_patches(
-            self, self.ground.surface_height(xa, ya), self.ground.height(xa, ya), xa, ya
-        )
+        z = self.ground.height(xa, ya)
+        if self.patches:  # without one, with_patches returns z as it is: no bare ground needed
+            z = with_patches(self, self.ground.surface_height(xa, ya), z, xa, ya)
         return float(z) if z.ndim == 0 else z
 
     # --- tables ----------------------------------------------------------------------------

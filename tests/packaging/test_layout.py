@@ -25,6 +25,10 @@ ROOTS = ((REPO / "ssmr_mj", "ssmr_mj"), (REPO / "controllers", "ssmr_mj.controll
 LOCAL_IMPORTS: dict[tuple[str, str], str] = {
     ("ssmr_mj.cli", "ssmr_mj.run.registry"): "only with --import-controller: `ssmr --help` "
     "imports no project module beyond errors (start-up time)",
+    ("ssmr_mj.cli.run", "ssmr_mj.log.mcap.reader"): "only with --scenario LOG.mcap: a run "
+    "from flags or a scenario file reads no log (the reader's imports, start-up time)",
+    ("ssmr_mj.run.scenario_run", "ssmr_mj.log.mcap.reader"): "only for a batch's --resume "
+    "(log_final_status): a run writes its log and reads none (start-up time)",
     ("ssmr_mj.cli.replay", "ssmr_mj.replay.plots"): "only with --plot (matplotlib)",
     ("ssmr_mj.cli.replay", "ssmr_mj.replay.video"): "only with --video (renderer, Pillow, ffmpeg)",
     ("ssmr_mj.cli.replay", "ssmr_mj.replay.verify"): "only with --verify (re-simulation, mujoco)",
