@@ -119,13 +119,18 @@ def path_metrics(
     # cells as large as the widest coarse spacing: a point on the path has a vertex that near
     spacing = np.linalg.norm(np.diff(coarse, axis=0), axis=1)
     grid = _VertexGrid(coarse_x, coarse_y, float(np.max(spacing)) if spacing.size else 0.0)
+    # x and y apart: a sum (or norm) over an axis of two is x + y (sqrt(x x + y y)) bit for
+    # bit, and numpy's reduction over such an axis is slow (a quarter of a long run's metrics)
+    ax, ay, sx, sy = a[:, 0].copy(), a[:, 1].copy(), seg[:, 0].copy(), seg[:, 1].copy()
     for lo in range(0, len(tracked), 1024):  # chunks: memory stays (1024 x coarse vertices)
         p = tracked[lo : lo + 1024]
         near = grid.nearest(p) * _COARSE_STRIDE
         cand = np.clip(near[:, None] + offsets[None, :], 0, n_seg - 1)  # (m, 2 stride)
-        rel = p[:, None, :] - a[cand]
-        u = np.clip(np.sum(rel * seg[cand], axis=2) / seg2[cand], 0.0, 1.0)
-        d = np.linalg.norm(rel - u[..., None] * seg[cand], axis=2)
+        rx, ry = p[:, 0, None] - ax[cand], p[:, 1, None] - ay[cand]
+        cx, cy = sx[cand], sy[cand]
+        u = np.clip((rx * cx + ry * cy) / seg2[cand], 0.0, 1.0)
+        dx, dy = rx - u * cx, ry - u * cy
+        d = np.sqrt(dx * dx + dy * dy)
         dist[lo : lo + 1024] = np.min(d, axis=1)
         covered[cand[d <= tolerance_m]] = True
     seg_len = np.sqrt(seg2)
