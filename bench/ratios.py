@@ -16,6 +16,7 @@ the next. The best of the rounds is used, the median is printed beside.
 from __future__ import annotations
 
 import argparse
+import compileall
 import resource
 import statistics
 import subprocess
@@ -93,6 +94,7 @@ def interleave(
         roots: the checkouts (None: this one).
         rounds: how many times each is taken.
     """
+    fresh_bytecode(roots)
     samples: dict[tuple[str | None, str], list[float]] = {}
     for k in range(rounds):
         order = list(roots) if k % 2 == 0 else list(reversed(roots))
@@ -100,6 +102,22 @@ def interleave(
             for name, measure in measures.items():
                 samples.setdefault((root, name), []).append(measure(root))
     return samples
+
+
+def fresh_bytecode(roots: Sequence[str | None]) -> None:
+    """Writes the ``.pyc`` of every module of the checkouts whose bytecode is missing or stale.
+
+    An installed package loads its modules' bytecode (pip compiles it). With
+    ``PYTHONDONTWRITEBYTECODE`` set (as in this machine's sessions) a checkout whose sources
+    are newer than their ``.pyc`` compiles those modules again in every process, none written:
+    24 ms of each ``ssmr run`` in a main checkout with five stale files, more in a branch being
+    edited. compileall writes them whatever that variable says.
+    """
+    for root in roots:
+        base = BENCH.parent if root is None else Path(root)
+        for folder in ("ssmr_mj", "controllers"):
+            if (base / folder).is_dir():
+                compileall.compile_dir(base / folder, quiet=1)
 
 
 def best(values: list[float]) -> float:
