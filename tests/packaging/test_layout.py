@@ -178,6 +178,20 @@ def test_help_imports_no_command_module_and_no_mujoco():
     assert out.stdout.strip().splitlines()[-1] == "[]"
 
 
+def test_ssmr_run_imports_no_log_reader_and_no_toml_parser():
+    # start-up time: a run from flags writes a log and parses no TOML (docs/performance.md)
+    script = (
+        "import sys\n"
+        "import ssmr_mj.cli.run\n"
+        "print(sorted(m for m in sys.modules if m in "
+        "('tomllib', 'mcap.reader', 'ssmr_mj.log.mcap.reader')))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=120, check=True
+    )
+    assert out.stdout.strip().splitlines()[-1] == "[]"
+
+
 def test_the_command_table_matches_each_command_module():
     for name, (module, help_text) in cli.COMMANDS.items():
         parser = argparse.ArgumentParser()
