@@ -25,6 +25,10 @@ ROOTS = ((REPO / "ssmr_mj", "ssmr_mj"), (REPO / "controllers", "ssmr_mj.controll
 LOCAL_IMPORTS: dict[tuple[str, str], str] = {
     ("ssmr_mj.cli", "ssmr_mj.run.registry"): "only with --import-controller: `ssmr --help` "
     "imports no project module beyond errors (start-up time)",
+    ("ssmr_mj.cli.run", "ssmr_mj.log.mcap.reader"): "only with --scenario LOG.mcap: a run "
+    "from flags or a scenario file reads no log (the reader's imports, start-up time)",
+    ("ssmr_mj.run.scenario_run", "ssmr_mj.log.mcap.reader"): "only for a batch's --resume "
+    "(log_final_status): a run writes its log and reads none (start-up time)",
     ("ssmr_mj.cli.replay", "ssmr_mj.replay.plots"): "only with --plot (matplotlib)",
     ("ssmr_mj.cli.replay", "ssmr_mj.replay.video"): "only with --video (renderer, Pillow, ffmpeg)",
     ("ssmr_mj.cli.replay", "ssmr_mj.replay.verify"): "only with --verify (re-simulation, mujoco)",
@@ -167,6 +171,20 @@ def test_help_imports_no_command_module_and_no_mujoco():
         "except SystemExit:\n"
         "    pass\n"
         "print(sorted(m for m in sys.modules if m.startswith(('ssmr_mj.cli.', 'mujoco'))))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=120, check=True
+    )
+    assert out.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_ssmr_run_imports_no_log_reader_and_no_toml_parser():
+    # start-up time: a run from flags writes a log and parses no TOML (docs/performance.md)
+    script = (
+        "import sys\n"
+        "import ssmr_mj.cli.run\n"
+        "print(sorted(m for m in sys.modules if m in "
+        "('tomllib', 'mcap.reader', 'ssmr_mj.log.mcap.reader')))\n"
     )
     out = subprocess.run(
         [sys.executable, "-c", script], capture_output=True, text=True, timeout=120, check=True
