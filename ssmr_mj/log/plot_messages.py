@@ -3,9 +3,9 @@
 A plotting period (every ``plot_every``-th, docs/logging.md) writes ``/command``, ``/tf``,
 ``/wheels``, ``/body``, ``/pose``, ``/reference_pose``, ``/controller`` and ``/tracking``.
 :class:`PlotMessages` lays their numbers out in one float64 buffer (but the controller's
-internals, whose fields are the controller's), formats them with one orjson call and fills each
-message's template with its slice of the texts: about ten calls instead of about a hundred, and
-the same bytes as each message encoded alone (``FlatEncoder.template`` is derived from the
+internals, whose fields are the controller's), formats them with one orjson call (instead of one a
+message) and fills each message's template with its slice of the texts: the same bytes as each
+message encoded alone (``FlatEncoder.template`` is derived from the
 fields of the message's own encoder). docs/performance.md, "Fifth round: the recorder".
 """
 
@@ -268,8 +268,8 @@ class PlotMessages:
         self.frames = frames
         self.lookahead_m = float(lookahead_m)
         self._command = FlatEncoder([(n, k) for n, k, _ in COMMAND_FIELDS])
-        self._wheels = FlatEncoder([(n, k) for n, k, _ in WHEEL_FIELDS]).template
-        self._body = FlatEncoder([(n, k) for n, k, _ in BODY_FIELDS]).template
+        self._wheels = FlatEncoder([(n, k) for n, k, _ in WHEEL_FIELDS])
+        self._body = FlatEncoder([(n, k) for n, k, _ in BODY_FIELDS])
         self._tracking = FlatEncoder([(n, 0) for n, _ in TRACKING_NAMES]).template
         self._pose = pose_template("world")
         self._internals = _LazyFlat()
@@ -277,8 +277,8 @@ class PlotMessages:
         sizes = (
             tf.buffer.size,
             self._command.template.count,
-            self._wheels.count,
-            self._body.count,
+            self._wheels.template.count,
+            self._body.template.count,
             self._pose.count - 2,  # but sec and nsec
             self._tracking.count,
         )
@@ -332,8 +332,8 @@ class PlotMessages:
         data = [
             self._command.template.fill_texts(command_texts),
             tf.message(t_ns, tf_texts),
-            self._wheels.fill_texts(wheels),
-            self._body.fill_texts(body),
+            self._wheels.template.fill_texts(wheels),
+            self._body.template.fill_texts(body),
             self._pose.fill_texts(stamp + tf_texts[:7]),
             self._pose.fill_texts(stamp + ref),
         ]
@@ -355,9 +355,8 @@ class PlotMessages:
     def _raise_named(self, obs: Observation, command: Any) -> None:
         """Raises the checked encoders' error, which names the field of the wrong size."""
         self._command.encode((command,))
-        for fields in (WHEEL_FIELDS, BODY_FIELDS):
-            encoder = FlatEncoder([(n, k) for n, k, _ in fields])
-            encoder.encode(tuple(getattr(obs, n) for n, _, _ in fields))
+        for encoder in (self._wheels, self._body):
+            encoder.encode(tuple(getattr(obs, name) for name, _ in encoder.fields))
 
     def _errors(
         self, obs: Observation, p: np.ndarray, v: np.ndarray, a: np.ndarray, ref_yaw: float
